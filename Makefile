@@ -1,0 +1,24 @@
+# One-command entry points. Each target first creates or refreshes .venv (idempotent).
+SHELL := /bin/bash
+ENV := scripts/setup_venv.sh && source scripts/env.sh &&
+
+.PHONY: setup test demo bench layout
+
+setup:
+	@scripts/setup_venv.sh
+
+## Run the whole test suite (what CI runs).
+test:
+	@$(ENV) python -m pytest tests
+
+## Run the main job: everything of the robot stack that exists so far.
+demo:
+	@$(ENV) python scripts/demo.py
+
+## Run every benchmark and print its table.
+bench:
+	@$(ENV) for b in bench/[a-z]*.py; do python "$$b" || exit 1; done
+
+## Draw the taxel layout of both hands to out/taxel_layout.png.
+layout:
+	@$(ENV) star-draw-taxel-layout --output out/taxel_layout.png

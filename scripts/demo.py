@@ -1,0 +1,113 @@
+"""``make demo``: run the main job of the STAR stack with whatever has landed.
+
+The end state is the simulated robot acting under the trained VTLA policy. Each stage below
+runs for real when its part exists, and otherwise says plainly what is missing.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from star_msgs_py.runtime import claim_domain_id, force_localhost_discovery
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "out"
+
+
+class Missing(Exception):
+    """A stage whose part of the stack has not landed yet."""
+
+
+def stage_taxel_layout() -> str:
+    from star_msgs_py import draw_layout
+
+    draw_layout.main(["--output", str(OUT / "taxel_layout.png")])
+    return f"taxel layout of both hands drawn to {OUT / 'taxel_layout.png'}"
+
+
+def stage_contract_over_dds() -> str:
+    """Publish one message of every contract topic through real DDS and decode it."""
+    import rclpy
+    from rclpy.node import Node
+
+    from star_msgs_py.contract import TOPICS, message_class
+    from star_msgs_py.qos import qos_for, subscriber_qos
+    from star_msgs_py.runtime import SpinThread
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = Node("star_demo_contract", context=context)
+    received: dict[str, int] = {key: 0 for key in TOPICS}
+    pubs = {}
+    for key, spec in TOPICS.items():
+        cls = message_class(spec.msg_type)
+        node.create_subscription(cls, spec.name, lambda _m, k=key: received.__setitem__(k, 1),
+                                 subscriber_qos(spec))
+        pubs[key] = (node.create_publisher(cls, spec.name, qos_for(spec)), cls())
+    spin = SpinThread([node], context=context).start()
+    try:
+        deadline = time.monotonic() + 10.0
+        while not all(received.values()) and time.monotonic() < deadline:
+            for key, (pub, msg) in pubs.items():
+                if not received[key]:
+                    pub.publish(msg)
+            time.sleep(0.05)
+    finally:
+        spin.stop()
+        node.destroy_node()
+        context.try_shutdown()
+    lost = [TOPICS[k].name for k, v in received.items() if not v]
+    if lost:
+        raise RuntimeError(f"no message came back on {lost}")
+    return f"all {len(TOPICS)} contract topics round-tripped through Fast DDS (localhost only)"
+
+
+def stage_sim() -> str:
+    raise Missing("MuJoCo robot + sim bridge (issue #3): `star-sim` exits 'not implemented yet'")
+
+
+def stage_teleop() -> str:
+    raise Missing("glove teleoperation and retargeting (issue #4)")
+
+
+def stage_record() -> str:
+    raise Missing("MCAP recorder and 30 Hz dataset export (issue #5)")
+
+
+def stage_policy() -> str:
+    raise Missing("VTLA model (issue #6) and the policy node driving the sim (no issue filed yet)")
+
+
+STAGES: list[tuple[str, Callable[[], str]]] = [
+    ("taxel layout", stage_taxel_layout),
+    ("contract over DDS", stage_contract_over_dds),
+    ("simulated robot", stage_sim),
+    ("teleoperation", stage_teleop),
+    ("recording", stage_record),
+    ("policy in the loop", stage_policy),
+]
+
+
+def main() -> int:
+    force_localhost_discovery()
+    claim_domain_id()
+    OUT.mkdir(exist_ok=True)
+    failed = missing = 0
+    for name, stage in STAGES:
+        try:
+            print(f"[demo] {name}: OK - {stage()}")
+        except Missing as why:
+            missing += 1
+            print(f"[demo] {name}: MISSING - {why}")
+        except Exception as exc:  # a stage that exists but fails is a real failure
+            failed += 1
+            print(f"[demo] {name}: FAILED - {type(exc).__name__}: {exc}")
+    print(f"[demo] {len(STAGES) - failed - missing} stages ran, {missing} not built yet, "
+          f"{failed} failed")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

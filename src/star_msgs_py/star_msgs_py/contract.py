@@ -1,0 +1,161 @@
+"""The topic contract (DESIGN.md section 3) as one table, plus the names every package shares.
+
+Every topic name here is a default: nodes expose each as a parameter so it can be remapped.
+This module imports no ROS code; ``message_class`` imports a message type on demand.
+"""
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from typing import Literal
+
+SIDES: tuple[str, str] = ("left", "right")
+
+QosKind = Literal["sensor", "state", "command", "latched", "clock"]
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    """One contract topic: default name, ROS type, QoS class and nominal rate (Hz, None = any)."""
+
+    name: str
+    msg_type: str
+    qos: QosKind
+    rate_hz: float | None
+    description: str
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """A camera of the robot: topic prefix and native resolution (width, height)."""
+
+    name: str
+    width: int
+    height: int
+    rate_hz: float = 30.0
+
+    @property
+    def image_topic(self) -> str:
+        return f"/{self.name}/image_raw"
+
+    @property
+    def info_topic(self) -> str:
+        return f"/{self.name}/camera_info"
+
+    @property
+    def frame_id(self) -> str:
+        return f"{self.name}_optical_frame"
+
+
+CAMERAS: dict[str, CameraSpec] = {
+    "head_camera": CameraSpec("head_camera", 1280, 800),
+    "left_wrist_camera": CameraSpec("left_wrist_camera", 640, 528),
+    "right_wrist_camera": CameraSpec("right_wrist_camera", 640, 528),
+}
+
+TAXELS_PER_HAND = 268
+STATE_DIM = 64
+ACTION_HORIZON = 50
+CONTROL_RATE_HZ = 30.0
+
+# The 10 actuated hand joints, in the order of the state/action vector (paper appendix):
+# thumb 3; abduction of index, ring, little; flexion of index, middle, ring, little.
+HAND_ACTUATED_JOINTS: tuple[str, ...] = (
+    "thumb_cmc_roll",
+    "thumb_cmc_yaw",
+    "thumb_mcp",
+    "index_abduction",
+    "ring_abduction",
+    "little_abduction",
+    "index_mcp",
+    "middle_mcp",
+    "ring_mcp",
+    "little_mcp",
+)
+
+
+def hand_joint_names(side: str) -> list[str]:
+    """Names of one hand's 10 actuated joints as they appear on /joint_states and joint_command."""
+    _check_side(side)
+    return [f"{side}_{joint}" for joint in HAND_ACTUATED_JOINTS]
+
+
+def hand_frame(side: str) -> str:
+    """Frame of a hand's base link; tactile taxel positions are expressed in it."""
+    _check_side(side)
+    return f"{side}_hand_base"
+
+
+BASE_FRAME = "base_link"
+
+
+def _check_side(side: str) -> None:
+    if side not in SIDES:
+        raise ValueError(f"side must be one of {SIDES}, got {side!r}")
+
+
+def _build_topics() -> dict[str, TopicSpec]:
+    topics: dict[str, TopicSpec] = {}
+    for cam in CAMERAS.values():
+        topics[f"{cam.name}/image"] = TopicSpec(
+            cam.image_topic, "sensor_msgs/msg/Image", "sensor", cam.rate_hz,
+            f"{cam.width}x{cam.height} rgb8")
+        topics[f"{cam.name}/info"] = TopicSpec(
+            cam.info_topic, "sensor_msgs/msg/CameraInfo", "sensor", cam.rate_hz, "intrinsics")
+    for side in SIDES:
+        topics[f"{side}_hand/tactile"] = TopicSpec(
+            f"/{side}_hand/tactile", "sensor_msgs/msg/PointCloud2", "sensor", 30.0,
+            "268 taxels in canonical order; fields x, y, z (hand base frame), force (N)")
+    topics["joint_states"] = TopicSpec(
+        "/joint_states", "sensor_msgs/msg/JointState", "state", 100.0, "every joint, position + velocity")
+    for side in SIDES:
+        topics[f"{side}_arm/ee_pose"] = TopicSpec(
+            f"/{side}_arm/ee_pose", "geometry_msgs/msg/PoseStamped", "state", 30.0,
+            "end-effector pose in the base frame")
+        topics[f"{side}_arm/ee_command"] = TopicSpec(
+            f"/{side}_arm/ee_command", "geometry_msgs/msg/PoseStamped", "command", 30.0,
+            "end-effector target in the base frame")
+        topics[f"{side}_hand/joint_command"] = TopicSpec(
+            f"/{side}_hand/joint_command", "sensor_msgs/msg/JointState", "command", 30.0,
+            "10 actuated joints, names + positions")
+    topics["cmd_vel"] = TopicSpec("/cmd_vel", "geometry_msgs/msg/Twist", "command", None, "base motion")
+    topics["instruction"] = TopicSpec(
+        "/star/instruction", "std_msgs/msg/String", "latched", None, "language instruction")
+    for side in SIDES:
+        topics[f"glove/{side}"] = TopicSpec(
+            f"/glove/{side}/joint_states", "sensor_msgs/msg/JointState", "sensor", 60.0,
+            "skeleton-glove encoder angles")
+        topics[f"tracker/{side}"] = TopicSpec(
+            f"/tracker/{side}/pose", "geometry_msgs/msg/PoseStamped", "sensor", 60.0,
+            "wrist tracker pose, tracker world frame")
+    topics["paddle"] = TopicSpec("/teleop/paddle", "sensor_msgs/msg/Joy", "command", None,
+                                 "engage / clutch / episode buttons")
+    topics["clock"] = TopicSpec("/clock", "rosgraph_msgs/msg/Clock", "clock", None, "sim time")
+    return topics
+
+
+TOPICS: dict[str, TopicSpec] = _build_topics()
+"""Contract topics by key (e.g. ``"left_hand/tactile"``, ``"head_camera/image"``)."""
+
+
+def topic(key: str) -> TopicSpec:
+    """The contract entry for ``key``; a KeyError lists the known keys."""
+    try:
+        return TOPICS[key]
+    except KeyError:
+        raise KeyError(f"unknown contract topic {key!r}; known: {sorted(TOPICS)}") from None
+
+
+def message_class(msg_type: str) -> type:
+    """Import a ROS message class from ``pkg/msg/Type`` (or ``pkg/Type``)."""
+    parts = msg_type.split("/")
+    if len(parts) == 2:
+        parts = [parts[0], "msg", parts[1]]
+    if len(parts) != 3 or not all(parts):
+        raise ValueError(f"message type must look like pkg/msg/Type, got {msg_type!r}")
+    pkg, kind, name = parts
+    module = importlib.import_module(f"{pkg}.{kind}")
+    try:
+        return getattr(module, name)
+    except AttributeError:
+        raise ValueError(f"{pkg}.{kind} has no type {name!r}") from None

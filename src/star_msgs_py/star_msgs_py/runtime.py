@@ -1,0 +1,131 @@
+"""Process plumbing shared by nodes, tests and benchmarks: localhost-only DDS, a private
+ROS_DOMAIN_ID per run, a background executor, and console-script mains.
+"""
+from __future__ import annotations
+
+import argparse
+import fcntl
+import os
+import sys
+import threading
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+_claimed_locks: list[int] = []
+
+
+def force_localhost_discovery() -> None:
+    """DDS discovery stays on loopback for every participant this process creates."""
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.pop("ROS_STATIC_PEERS", None)
+
+
+def claim_domain_id(first: int = 20, last: int = 99) -> int:
+    """Claim a ROS_DOMAIN_ID no other live process of this machine holds, set it, and return it.
+
+    The claim is an flock on ``/tmp/star-ros-domain-<id>.lock`` held until the process exits,
+    so concurrent test runs and benchmarks never share a DDS domain.
+    """
+    lock_dir = Path(os.environ.get("STAR_LOCK_DIR", "/tmp"))
+    start = os.getpid() % (last - first + 1)
+    for k in range(last - first + 1):
+        domain = first + (start + k) % (last - first + 1)
+        fd = os.open(lock_dir / f"star-ros-domain-{domain}.lock", os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        _claimed_locks.append(fd)
+        os.environ["ROS_DOMAIN_ID"] = str(domain)
+        return domain
+    raise RuntimeError(f"every ROS_DOMAIN_ID in {first}..{last} is claimed by another process")
+
+
+class SpinThread:
+    """Spin nodes in a background executor thread; ``stop()`` (or leaving the ``with``) joins it.
+
+    Executors must be shut down before ``rclpy.shutdown()``, or the process aborts at exit.
+    """
+
+    def __init__(self, nodes: Sequence = (), *, context=None, num_threads: int = 4):
+        from rclpy.executors import MultiThreadedExecutor
+
+        self.executor = MultiThreadedExecutor(num_threads=num_threads, context=context)
+        for node in nodes:
+            self.executor.add_node(node)
+        self._thread = threading.Thread(target=self._spin, name="star-spin", daemon=True)
+        self._stopping = threading.Event()
+
+    def add(self, node) -> None:
+        self.executor.add_node(node)
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+
+        while not self._stopping.is_set():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except (ExternalShutdownException, KeyboardInterrupt):
+                break
+
+    def start(self) -> "SpinThread":
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stopping.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5.0)
+        self.executor.shutdown(timeout_sec=1.0)
+
+    def __enter__(self) -> "SpinThread":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
+              argv: Sequence[str] | None = None, *, num_threads: int = 4) -> int:
+    """Run a console-script node: ``--help`` prints usage; ROS arguments follow ``--ros-args``.
+
+    ``make_nodes`` is called after ``rclpy.init`` and returns the nodes to spin until Ctrl-C.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
+    own_args = argv[:len(argv) - len(ros_args)]
+    parser = argparse.ArgumentParser(prog=prog, description=description,
+                                     epilog="ROS parameters and remappings go after --ros-args, "
+                                            "e.g. --ros-args -p use_sim_time:=true")
+    parser.parse_args(own_args)
+    force_localhost_discovery()
+    rclpy.init(args=["--ros-args", *ros_args[1:]] if ros_args else None)
+    nodes = []
+    executor = MultiThreadedExecutor(num_threads=num_threads)
+    try:
+        nodes = list(make_nodes())
+        for node in nodes:
+            executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown(timeout_sec=2.0)
+        for node in nodes:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+def not_implemented_main(prog: str, description: str, missing: str,
+                         argv: Sequence[str] | None = None) -> int:
+    """A console script whose implementation has not landed: ``--help`` works, running says so."""
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser.parse_known_args(list(sys.argv[1:] if argv is None else argv))
+    print(f"{prog}: not implemented yet: {missing}", file=sys.stderr)
+    return 3
