@@ -138,6 +138,31 @@ TOPICS: dict[str, TopicSpec] = _build_topics()
 """Contract topics by key (e.g. ``"left_hand/tactile"``, ``"head_camera/image"``)."""
 
 
+@dataclass(frozen=True)
+class ServiceSpec:
+    """One contract service: default name, ROS service type and what it does."""
+
+    name: str
+    srv_type: str
+    description: str
+
+
+SERVICES: dict[str, ServiceSpec] = {
+    "recorder/start": ServiceSpec("/recorder/start_episode", "std_srvs/srv/Trigger",
+                                  "start recording a new episode (fails if one is running)"),
+    "recorder/stop": ServiceSpec("/recorder/stop_episode", "std_srvs/srv/Trigger",
+                                 "stop the episode and close its file (outcome: success)"),
+    "recorder/discard": ServiceSpec("/recorder/discard_episode", "std_srvs/srv/Trigger",
+                                    "stop the episode and delete its file"),
+}
+"""Contract services by key; the teleop paddle calls the recorder's."""
+
+
+def service_class(srv_type: str) -> type:
+    """Import a ROS service class from ``pkg/srv/Type``."""
+    return message_class(srv_type if srv_type.count("/") == 2 else srv_type.replace("/", "/srv/"))
+
+
 def topic(key: str) -> TopicSpec:
     """The contract entry for ``key``; a KeyError lists the known keys."""
     try:
