@@ -25,6 +25,8 @@ setup(
         "console_scripts": [
             "sim = star_sim_bridge.sim_node:main",
             "star-sim = star_sim_bridge.sim_node:main",
+            "generate_description = star_sim_bridge.description.generate:main",
+            "star-generate-description = star_sim_bridge.description.generate:main",
         ],
     },
 )

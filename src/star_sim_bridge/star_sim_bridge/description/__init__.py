@@ -1,0 +1,1 @@
+"""Generated robot description (MJCF): one source of truth for MuJoCo and pinocchio."""
