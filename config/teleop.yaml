@@ -1,0 +1,57 @@
+# Glove + tracker teleoperation (star_teleop glove node). Read by star_teleop.teleop_config.
+
+glove:
+  # The glove's URDF (below config/), wrist link and fingertip links; {side} / {finger} expand.
+  urdf: glove/skeleton_glove_{side}.urdf
+  wrist_link: "{side}_glove_wrist"
+  tip_link: "{side}_glove_{finger}_tip"
+  # Fingertip adjustment (the paper's "adjusting the fingertip positions of the glove URDF to
+  # match the dexterous hands"): per finger, metres, in the glove fingertip frame (z along the
+  # finger, x the pad normal); then every fingertip position is scaled about the wrist per hand.
+  fingertip_offsets:
+    thumb: [0.0, 0.0, 0.0]
+    index: [0.0, 0.0, 0.0]
+    middle: [0.0, 0.0, 0.0]
+    ring: [0.0, 0.0, 0.0]
+    little: [0.0, 0.0, 0.0]
+  scale: {left: 1.0, right: 1.0}
+
+retarget:
+  # DexPilot's cost: 15 vectors (10 fingertip pairs, 5 wrist-to-fingertip), Huber norm.
+  huber_delta: 0.03            # m
+  finger_vector_weight: 1.0
+  wrist_vector_weight: 15.0    # dex-retargeting 0.5.0's value (DexPilot: 1)
+  # Orientation term: align robot fingertip frames with the glove's (z and x axes), per finger.
+  orientation_weights: {thumb: 0.1}
+  temporal_weight: 4.0e-3      # lambda * |q - q_prev|^2 (dex-retargeting's norm_delta)
+  auto_close:                  # DexPilot's finger-close projection; the STAR paper disables it
+    enabled: false
+    project_dist: 0.03         # m: thumb-finger distance that starts a projection
+    escape_dist: 0.05          # m: distance that releases it (hysteresis)
+    pinch_distance: 1.0e-4     # m: projected thumb-finger target (eta1)
+    spread_distance: 0.03      # m: target between two fingers both pinching (eta2)
+    spread_project_dist: 0.03  # m
+    pinch_weight: 200.0
+    spread_weight: 400.0
+  low_pass_alpha: null         # in (0, 1]: y += alpha (q - y) on the output; null = off
+  max_iterations: 12           # Levenberg-Marquardt iterations per frame
+  max_solve_time_s: 0.003      # per hand per frame; the best iterate so far is used after it
+  step_tolerance: 1.0e-3       # rad: a smaller step ends the solve
+
+arm:
+  # Calibration: pose of the tracker world in the robot base frame (base_link).
+  tracker_world_in_base: {xyz: [0.0, 0.0, 0.0], quat_xyzw: [0.0, 0.0, 0.0, 1.0]}
+  translation_scale: 1.0       # end-effector displacement per tracker displacement
+
+paddle:
+  # sensor_msgs/Joy button indices.
+  buttons: {engage: 0, clutch: 1, start_episode: 2, stop_episode: 3, discard_episode: 4}
+  # engage toggles teleoperation on/off; while clutch is held the arms hold and the trackers
+  # can be repositioned (the offset is captured again on release).
+
+node:
+  glove_timeout_s: 0.1         # glove silence beyond this: hold the last hand command, warn
+  tracker_timeout_s: 0.1       # tracker silence beyond this: hold the arm, warn
+  ee_pose_max_age_s: 0.5       # the end-effector pose used to engage must be this fresh
+  hold_rate_hz: 30.0           # while holding, the last commands are republished at this rate
+  hands_require_engage: true   # hands follow the glove only while engaged

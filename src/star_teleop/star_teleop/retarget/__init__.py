@@ -1,0 +1,1 @@
+"""Retargeting core (ROS-free): robot hand kinematics, DexPilot's objective, the solver."""

@@ -1,0 +1,133 @@
+"""Fingertip poses and Jacobians of one robot hand as functions of its 10 actuated joints.
+
+The hand's MJCF (config/robot/star_hand_<side>.xml) is loaded with pinocchio; its 6 passive
+joints follow the actuated ones through the MJCF's linear joint equalities, which pinocchio
+does not carry over, so they are applied here: ``q_full = C q + c0`` and, by the chain rule,
+``J = J_full C``. Everything is expressed in the hand base frame ``<side>_hand_base`` (the
+standalone hand MJCF puts it at the world origin).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from star_msgs_py.contract import hand_frame, hand_joint_names
+from star_msgs_py.robot_description import hand_model_path, joint_couplings
+
+FINGERS: tuple[str, ...] = ("thumb", "index", "middle", "ring", "little")
+"""Finger order of every fingertip array in star_teleop (thumb first, as DexPilot's)."""
+
+
+def fingertip_frame(side: str, finger: str) -> str:
+    """Name of a robot fingertip site: z along the finger, x the pad normal."""
+    return f"{side}_{finger}_tip"
+
+
+class HandKinematics:
+    """Forward kinematics and frame Jacobians of a hand's fingertips, actuated joints only.
+
+    The returned arrays are internal buffers, overwritten by the next call (no per-call
+    allocation in the retargeting loop); copy them to keep them.
+    """
+
+    def __init__(self, side: str, mjcf_path: str | Path | None = None):
+        path = Path(mjcf_path) if mjcf_path is not None else hand_model_path(side)
+        self.side = side
+        self.model = pin.buildModelFromMJCF(str(path))
+        self.data = self.model.createData()
+        self.joint_names = hand_joint_names(side)
+        self.coupling, self.coupling_offset = self._coupling_map(path)
+        act_q = [self._q_index(name) for name in self.joint_names]
+        self.lower = self.model.lowerPositionLimit[act_q].copy()
+        self.upper = self.model.upperPositionLimit[act_q].copy()
+        self.tip_frame_ids = [self._frame_id(fingertip_frame(side, f)) for f in FINGERS]
+        self._check_base_frame()
+        self._q_full = np.zeros(self.model.nq)
+        self._poses = np.zeros((len(FINGERS), 4, 4))     # homogeneous fingertip poses
+        self.positions = self._poses[:, :3, 3]           # views into _poses
+        self.rotations = self._poses[:, :3, :3]
+        self.linear_jacobians = np.zeros((len(FINGERS), 3, len(self.joint_names)))
+        self.angular_jacobians = np.zeros((len(FINGERS), 3, len(self.joint_names)))
+        self._full_jacobians = np.zeros((len(FINGERS), 6, self.model.nv))
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def neutral(self) -> np.ndarray:
+        """Middle of every actuated joint's range."""
+        return 0.5 * (self.lower + self.upper)
+
+    def full_configuration(self, q: np.ndarray) -> np.ndarray:
+        """Pinocchio configuration (all 16 joints) of actuated joint values ``q``."""
+        np.matmul(self.coupling, q, out=self._q_full)
+        self._q_full += self.coupling_offset
+        return self._q_full
+
+    def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Fingertip positions (5, 3) and rotations (5, 3, 3) in the hand base frame."""
+        pin.forwardKinematics(self.model, self.data, self.full_configuration(q))
+        for k, frame in enumerate(self.tip_frame_ids):
+            self._poses[k] = pin.updateFramePlacement(self.model, self.data, frame).homogeneous
+        return self.positions, self.rotations
+
+    def forward_with_jacobians(self, q: np.ndarray
+                               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Positions, rotations and the fingertip Jacobians w.r.t. the actuated joints.
+
+        ``linear`` (5, 3, 10) maps joint velocities to the fingertip origin's velocity and
+        ``angular`` (5, 3, 10) to its angular velocity, both in the hand base frame
+        (pinocchio's LOCAL_WORLD_ALIGNED), through the passive-joint coupling.
+        """
+        pin.computeJointJacobians(self.model, self.data, self.full_configuration(q))
+        for k, frame in enumerate(self.tip_frame_ids):
+            self._full_jacobians[k] = pin.getFrameJacobian(
+                self.model, self.data, frame, pin.LOCAL_WORLD_ALIGNED)
+            self._poses[k] = self.data.oMf[frame].homogeneous   # updated by getFrameJacobian
+        np.matmul(self._full_jacobians[:, :3], self.coupling, out=self.linear_jacobians)
+        np.matmul(self._full_jacobians[:, 3:], self.coupling, out=self.angular_jacobians)
+        return self.positions, self.rotations, self.linear_jacobians, self.angular_jacobians
+
+    def _coupling_map(self, path: Path) -> tuple[np.ndarray, np.ndarray]:
+        coupling = np.zeros((self.model.nq, len(self.joint_names)))
+        offset = np.zeros(self.model.nq)
+        for col, name in enumerate(self.joint_names):
+            coupling[self._q_index(name), col] = 1.0
+        driven = set(self.joint_names)
+        for c in joint_couplings(path):
+            if c.driver not in self.joint_names:
+                raise ValueError(f"{path}: passive joint {c.passive} is driven by {c.driver}, "
+                                 f"which is not an actuated joint {self.joint_names}")
+            row = self._q_index(c.passive)
+            coupling[row, self.joint_names.index(c.driver)] = c.ratio
+            offset[row] = c.offset
+            driven.add(c.passive)
+        free = [self.model.names[j] for j in range(1, self.model.njoints)
+                if self.model.names[j] not in driven]
+        if free:
+            raise ValueError(f"{path}: joints {free} are neither actuated nor coupled")
+        return coupling, offset
+
+    def _q_index(self, joint: str) -> int:
+        if not self.model.existJointName(joint):
+            raise ValueError(f"hand model has no joint {joint!r}")
+        joint_id = self.model.getJointId(joint)
+        if (self.model.nqs[joint_id] != 1 or self.model.nvs[joint_id] != 1
+                or self.model.idx_qs[joint_id] != self.model.idx_vs[joint_id]):
+            raise ValueError(f"joint {joint!r} is not a 1-DoF joint with matching q/v index")
+        return self.model.idx_qs[joint_id]
+
+    def _frame_id(self, name: str) -> int:
+        if not self.model.existFrame(name):
+            raise ValueError(f"hand model has no frame {name!r}")
+        return self.model.getFrameId(name)
+
+    def _check_base_frame(self) -> None:
+        base = self._frame_id(hand_frame(self.side))
+        pin.framesForwardKinematics(self.model, self.data, pin.neutral(self.model))
+        if not self.data.oMf[base].isIdentity(1e-12):
+            raise ValueError(f"{hand_frame(self.side)} is not at the model origin; fingertip "
+                             "poses must be expressed in the hand base frame")

@@ -1,0 +1,224 @@
+"""Orientation-aware DexPilot retargeting: human fingertip poses -> 10 robot hand joint angles.
+
+Per frame it minimises, over the actuated joints ``q`` within their limits,
+
+    E(q) = DexPilot vector loss (dexpilot.py)
+         + sum_f w_f (|z_f(q) - z*_f|^2 + |x_f(q) - x*_f|^2)     orientation of fingertip f
+         + lambda |q - q_prev|^2                                  temporal regularizer
+
+where ``z``/``x`` are the fingertip frame's finger axis and pad normal (robot from FK, ``*`` from
+the glove). The solver is a damped Gauss-Newton (Levenberg-Marquardt) on this small problem:
+analytic pinocchio frame Jacobians through the passive-joint coupling, Huber handled by
+iteratively reweighted least squares, box limits by an active set plus projection, warm start
+from the previous frame, and a bound on both iterations and time per frame.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import eigenpy
+import numpy as np
+
+from star_msgs_py.errors import ShapeError, require_finite
+
+from .dexpilot import (NUM_VECTORS, SELECTION, AutoCloseConfig, DexPilotTargets, VectorWeights,
+                       huber)
+from .hand_kinematics import FINGERS, HandKinematics
+
+_AXES = (2, 0)
+_MIN_DAMPING, _MAX_DAMPING = 1e-3, 1e3     # Marquardt damping, relative to diag(H)   # fingertip frame columns compared: z (along the finger), x (pad normal)
+
+
+@dataclass(frozen=True)
+class RetargetConfig:
+    """Weights and solver bounds; ``config/teleop.yaml`` section ``retarget``."""
+
+    huber_delta: float = 0.03
+    vector_weights: VectorWeights = VectorWeights()
+    orientation_weights: dict[str, float] = field(default_factory=lambda: {"thumb": 0.1})
+    temporal_weight: float = 4e-3
+    auto_close: AutoCloseConfig = AutoCloseConfig()
+    low_pass_alpha: float | None = None
+    max_iterations: int = 12
+    max_solve_time_s: float = 0.003
+    step_tolerance: float = 1e-3
+
+    def __post_init__(self) -> None:
+        unknown = set(self.orientation_weights) - set(FINGERS)
+        if unknown:
+            raise ValueError(f"orientation_weights names unknown fingers {sorted(unknown)}; "
+                             f"fingers are {FINGERS}")
+        if any(w < 0 for w in self.orientation_weights.values()) or self.temporal_weight < 0:
+            raise ValueError("retargeting weights must be non-negative")
+        if self.low_pass_alpha is not None and not 0.0 < self.low_pass_alpha <= 1.0:
+            raise ValueError(f"low_pass_alpha must be in (0, 1] or null, got {self.low_pass_alpha}")
+        if self.max_iterations < 1 or self.huber_delta <= 0:
+            raise ValueError("max_iterations must be >= 1 and huber_delta > 0")
+
+
+@dataclass
+class SolveReport:
+    """What the last solve did."""
+
+    iterations: int = 0
+    cost: float = float("nan")
+    solve_time_s: float = 0.0
+    converged: bool = False
+
+
+class Retargeter:
+    """Stateful retargeter of one hand: call :meth:`retarget` once per glove frame."""
+
+    def __init__(self, kinematics: HandKinematics, config: RetargetConfig = RetargetConfig()):
+        self.kin = kinematics
+        self.config = config
+        self.dexpilot = DexPilotTargets(config.vector_weights, config.auto_close)
+        weights = np.array([config.orientation_weights.get(f, 0.0) for f in FINGERS])
+        oriented = np.flatnonzero(weights > 0)
+        # One orientation residual per (oriented finger, compared axis), 3 rows each.
+        self._axis_finger = np.repeat(oriented, len(_AXES))
+        axis_column = np.tile(_AXES, len(oriented))
+        self._axis_index = (9 * self._axis_finger[:, None] + 3 * np.arange(3)[None, :]
+                            + axis_column[:, None])       # into rotations.reshape(-1)
+        self._axis_row_weight = np.repeat(2.0 * weights[self._axis_finger], 3)
+        self._human_axes = np.zeros((len(self._axis_finger), 3))
+        self._eye = np.eye(kinematics.num_joints)
+        self.q = kinematics.neutral.copy()        # last solution (warm start)
+        self._filtered: np.ndarray | None = None
+        self._damping = _MIN_DAMPING
+        self.report = SolveReport()
+
+    def reset(self, q: np.ndarray | None = None) -> None:
+        """Forget the previous frame (warm start, projection state, filter)."""
+        self.q = self.kin.neutral.copy() if q is None else np.clip(q, self.kin.lower, self.kin.upper)
+        self.dexpilot.reset()
+        self._filtered = None
+        self._damping = _MIN_DAMPING
+
+    def retarget(self, tip_positions: np.ndarray, tip_rotations: np.ndarray | None = None
+                 ) -> np.ndarray:
+        """Joint angles (10,) for human fingertip positions (5, 3) [and rotations (5, 3, 3)]
+        in the wrist frame; NaN/inf or a wrong shape raises and leaves the state untouched."""
+        start = time.perf_counter()
+        tip_positions = self._checked(tip_positions, (len(FINGERS), 3), "fingertip positions")
+        use_orientation = tip_rotations is not None and len(self._axis_finger) > 0
+        if use_orientation:
+            tip_rotations = self._checked(tip_rotations, (len(FINGERS), 3, 3), "fingertip rotations")
+            self._human_axes[:] = tip_rotations.reshape(-1)[self._axis_index]
+        targets, weights = self.dexpilot.update(tip_positions)
+        q = self._solve(targets, weights / NUM_VECTORS, use_orientation, start)
+        self.q = q
+        alpha = self.config.low_pass_alpha
+        if alpha is None:
+            return q.copy()
+        self._filtered = q.copy() if self._filtered is None else self._filtered + alpha * (q - self._filtered)
+        return self._filtered.copy()
+
+    # -- solver ---------------------------------------------------------------------------------
+    def _solve(self, targets: np.ndarray, vector_weights: np.ndarray, use_orientation: bool,
+               start: float) -> np.ndarray:
+        cfg, kin = self.config, self.kin
+        q_prev = self.q
+        q = np.clip(q_prev, kin.lower, kin.upper)
+        cost, hess, grad = self._linearize(q, q_prev, targets, vector_weights, use_orientation)
+        damping = self._damping
+        report = SolveReport(iterations=1, cost=cost)
+        while True:
+            q_new = np.clip(q + self._box_step(q, hess, grad, damping), kin.lower, kin.upper)
+            step = q_new - q
+            if float(np.max(np.abs(step))) < cfg.step_tolerance:
+                q = q_new            # a step this small is in Gauss-Newton's quadratic regime
+                report.converged = True
+                break
+            if (report.iterations >= cfg.max_iterations
+                    or time.perf_counter() - start > cfg.max_solve_time_s):
+                break
+            new_cost, new_hess, new_grad = self._linearize(q_new, q_prev, targets, vector_weights,
+                                                           use_orientation)
+            report.iterations += 1
+            # Levenberg-Marquardt: trust the model more or less by its gain ratio (actual over
+            # predicted decrease); far from reachable targets Gauss-Newton overshoots.
+            predicted = -float(grad @ step + 0.5 * step @ hess @ step)
+            gain = (cost - new_cost) / predicted if predicted > 0 else -1.0
+            if gain > 0:
+                q, cost, hess, grad = q_new, new_cost, new_hess, new_grad
+            if gain < 0.25:
+                damping = min(damping * 4.0, _MAX_DAMPING)
+            elif gain > 0.75:
+                damping = max(damping / 3.0, _MIN_DAMPING)
+        self._damping = damping      # the next frame's landscape is much like this one's
+        report.cost = cost
+        report.solve_time_s = time.perf_counter() - start
+        self.report = report
+        return q
+
+    def _linearize(self, q: np.ndarray, q_prev: np.ndarray, targets: np.ndarray,
+                   vector_weights: np.ndarray, use_orientation: bool
+                   ) -> tuple[float, np.ndarray, np.ndarray]:
+        """Cost, Gauss-Newton Hessian and gradient of E at ``q``.
+
+        Vector part: with ``W`` the Huber IRLS weights, the normal equations of the 15 vector
+        residuals ``S P(q) - T`` fold into the 5 fingertips: ``H = A^T (S^T W S (x) I3) A``.
+        """
+        positions, rotations, linear, angular = self.kin.forward_with_jacobians(q)
+        delta = self.config.huber_delta
+        residual = SELECTION @ positions - targets                         # (15, 3)
+        distance = np.sqrt(np.einsum("ij,ij->i", residual, residual))
+        clipped = np.minimum(distance, delta)
+        cost = float(vector_weights @ (clipped * (distance - 0.5 * clipped))) / delta
+        irls = vector_weights / np.maximum(distance, delta)
+        tips_by_joint = linear.reshape(-1, linear.shape[2])                 # (15, n)
+        mixing = (SELECTION.T * irls) @ SELECTION                           # (5, 5)
+        hess = tips_by_joint.T @ (mixing @ linear.reshape(len(FINGERS), -1)).reshape(tips_by_joint.shape)
+        grad = tips_by_joint.T @ (SELECTION.T @ (irls[:, None] * residual)).reshape(-1)
+        if use_orientation:
+            robot_axes = rotations.reshape(-1)[self._axis_index]           # (m, 3)
+            diff = (robot_axes - self._human_axes).reshape(-1)
+            # d(R a)/dq = omega x (R a) = -[R a]x omega, and -[u]x_ij = eps_ijk u_k
+            skew = np.einsum("ijk,mk->mij", _LEVI_CIVITA, robot_axes)
+            axes_by_joint = (skew @ angular[self._axis_finger]).reshape(diff.size, -1)
+            weighted = axes_by_joint * self._axis_row_weight[:, None]
+            cost += 0.5 * float(self._axis_row_weight @ (diff * diff))
+            hess += axes_by_joint.T @ weighted
+            grad += weighted.T @ diff
+        reg = 2.0 * self.config.temporal_weight
+        dq = q - q_prev
+        cost += 0.5 * reg * float(dq @ dq)
+        hess += reg * self._eye
+        grad += reg * dq
+        return cost, hess, grad
+
+    def _box_step(self, q: np.ndarray, hess: np.ndarray, grad: np.ndarray, damping: float
+                  ) -> np.ndarray:
+        """Damped Newton step; joints on a limit that the gradient pushes outward stay put."""
+        system = hess * (1.0 + damping * self._eye)
+        system.flat[::system.shape[0] + 1] += 1e-12
+        pinned = ((q <= self.kin.lower) & (grad > 0)) | ((q >= self.kin.upper) & (grad < 0))
+        if pinned.any():
+            system[pinned, :] = 0.0
+            system[:, pinned] = 0.0
+            system[pinned, pinned] = 1.0
+            grad = np.where(pinned, 0.0, grad)
+        factor = eigenpy.LLT(system)
+        if factor.info() != eigenpy.ComputationInfo.Success:
+            return np.zeros_like(grad)
+        return factor.solve(-grad)
+
+    @staticmethod
+    def _checked(array: np.ndarray, shape: tuple[int, ...], what: str) -> np.ndarray:
+        array = np.asarray(array, dtype=np.float64)
+        if array.shape != shape:
+            raise ShapeError(f"{what} must have shape {shape}, got {array.shape}")
+        require_finite(array, what)
+        return array
+
+
+def _levi_civita() -> np.ndarray:
+    eps = np.zeros((3, 3, 3))
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        eps[i, j, k], eps[i, k, j] = 1.0, -1.0
+    return eps
+
+
+_LEVI_CIVITA = _levi_civita()
