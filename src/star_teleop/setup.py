@@ -25,6 +25,8 @@ setup(
         "console_scripts": [
             "glove = star_teleop.glove_node:main",
             "star-glove = star_teleop.glove_node:main",
+            "replay = star_teleop.replay_node:main",
+            "star-replay = star_teleop.replay_node:main",
             "record = star_teleop.record_node:main",
             "star-record = star_teleop.record_node:main",
         ],

@@ -170,3 +170,47 @@ def tracker_path(side: str, times: np.ndarray) -> np.ndarray:
     axis = np.array([0.0, 0.0, 1.0])
     quat = np.concatenate([np.sin(angle / 2)[:, None] * axis, np.cos(angle / 2)[:, None]], axis=1)
     return np.concatenate([position, rotations.normalize(quat)], axis=1)
+
+
+@dataclass(frozen=True)
+class SessionSample:
+    """One input sample of a generated teleoperation session.
+
+    ``stream`` is a contract topic key (``glove/<side>``, ``tracker/<side>``, ``paddle``);
+    ``values`` holds glove angles (ordered as ``names``), a tracker pose (7,) in the tracker
+    world, or the paddle's Joy buttons.
+    """
+
+    time_s: float
+    stream: str
+    values: np.ndarray
+    names: tuple[str, ...] = ()
+
+
+PADDLE_BUTTONS = 5
+
+
+def teleop_session(gloves: dict[str, GloveKinematics], duration_s: float = 12.0,
+                   rate_hz: float = 60.0, paddle_rate_hz: float = 10.0, engage_button: int = 0,
+                   seed: int = 0) -> list[SessionSample]:
+    """Both hands cycling through every motion (3 s each), wrist trackers moving, and the
+    paddle pressing ``engage`` once after 0.3 s; samples sorted by time."""
+    samples: list[SessionSample] = []
+    count = int(round(duration_s * rate_hz))
+    times = np.arange(count) / rate_hz
+    for k, (side, glove) in enumerate(sorted(gloves.items())):
+        generator = HandMotionGenerator(glove, seed=seed + k)
+        segments = [generator.motion(MOTIONS[i % len(MOTIONS)], 3.0, rate_hz).angles
+                    for i in range(int(np.ceil(duration_s / 3.0)))]
+        angles = np.concatenate(segments)[:count]
+        names = tuple(glove.joint_names)
+        poses = tracker_path(side, times)
+        for t, a, p in zip(times, angles, poses):
+            samples.append(SessionSample(float(t), f"glove/{side}", a, names))
+            samples.append(SessionSample(float(t), f"tracker/{side}", p))
+    for t in np.arange(int(duration_s * paddle_rate_hz)) / paddle_rate_hz:
+        buttons = np.zeros(max(PADDLE_BUTTONS, engage_button + 1), dtype=np.int32)
+        buttons[engage_button] = 1 if 0.3 <= t < 0.5 else 0
+        samples.append(SessionSample(float(t), "paddle", buttons))
+    samples.sort(key=lambda s: s.time_s)
+    return samples

@@ -12,11 +12,13 @@ from pathlib import Path
 from star_msgs_py.paths import config_dir
 
 from .hand import hand_mjcf
+from .hand_urdf import hand_urdf
 
 
 def generated_files() -> dict[str, Callable[[], str]]:
     """File name (in config/robot/) -> function returning its MJCF text."""
-    return {f"star_hand_{side}.xml": (lambda side=side: hand_mjcf(side)) for side in ("left", "right")}
+    return {f"star_hand_{side}.xml": (lambda side=side: hand_mjcf(side)) for side in ("left", "right")} | {
+        f"star_hand_{side}.urdf": (lambda side=side: hand_urdf(side)) for side in ("left", "right")}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,139 @@
+"""``ros2 run star_teleop replay`` (venv: ``star-replay``): teleoperation inputs without hardware.
+
+Publishes the glove, tracker and paddle streams either from an MCAP file (``mcap_path``:
+rosbag2's MCAP, or any MCAP with ``ros2msg`` schemas and CDR messages, e.g. the recorder's) at
+their recorded pace, or generated (``motion:=session``): both hands cycling through the human
+motions of :mod:`star_teleop.motions` with moving wrist trackers and one engage press.
+Header stamps are rewritten to the publish time unless ``restamp:=false``.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import Joy, JointState
+
+from star_msgs_py.contract import SIDES, message_class, topic
+from star_msgs_py.joint_codec import encode_joint_state
+from star_msgs_py.pose_codec import encode_pose
+from star_msgs_py.qos import qos_for
+from star_msgs_py.runtime import node_main
+
+from .glove.model import GloveKinematics
+from .motions import teleop_session
+from .teleop_config import load_teleop_config
+
+DESCRIPTION = ("Replay glove, tracker and paddle streams from an MCAP file, or publish a "
+               "generated session of human hand motions.")
+STREAMS: tuple[str, ...] = tuple([f"glove/{s}" for s in SIDES] + [f"tracker/{s}" for s in SIDES]
+                                 + ["paddle"])
+_TYPES = {"glove": JointState, "tracker": PoseStamped, "paddle": Joy}
+
+
+def mcap_samples(path: str, topics: dict[str, str]) -> Iterator[tuple[float, str, object]]:
+    """``(seconds since the first message, stream key, message)`` of ``topics`` (key -> name)
+    in an MCAP file, in log-time order."""
+    from mcap.reader import make_reader
+
+    by_name = {name: key for key, name in topics.items()}
+    with open(path, "rb") as handle:
+        reader = make_reader(handle)
+        first = None
+        for schema, channel, message in reader.iter_messages(topics=list(by_name)):
+            if channel.message_encoding != "cdr" or schema is None:
+                raise ValueError(f"{path}: channel {channel.topic} is not ROS 2 CDR "
+                                 f"(encoding {channel.message_encoding!r})")
+            cls = message_class(schema.name)
+            first = message.log_time if first is None else first
+            yield (message.log_time - first) * 1e-9, by_name[channel.topic], \
+                deserialize_message(message.data, cls)
+
+
+def generated_samples(duration_s: float, rate_hz: float, config_file: str | None
+                      ) -> Iterator[tuple[float, str, object]]:
+    """A generated session as ROS messages."""
+    config = load_teleop_config(config_file)
+    gloves = {side: GloveKinematics(side, config.glove) for side in SIDES}
+    for sample in teleop_session(gloves, duration_s, rate_hz,
+                                 engage_button=config.paddle.buttons["engage"]):
+        kind = sample.stream.split("/")[0]
+        if kind == "glove":
+            msg = encode_joint_state(sample.names, sample.values)
+        elif kind == "tracker":
+            msg = encode_pose(sample.values, frame_id="tracker_world")
+        else:
+            msg = Joy(buttons=[int(b) for b in sample.values])
+        yield sample.time_s, sample.stream, msg
+
+
+class ReplayNode(Node):
+    """Publishes one source's samples on a thread, paced by the recorded/generated times."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__("star_teleop_replay", **node_kwargs)
+        mcap_path = self.declare_parameter("mcap_path", "").value
+        motion = self.declare_parameter("motion", "").value
+        self.loop = bool(self.declare_parameter("loop", False).value)
+        self.speed = float(self.declare_parameter("speed", 1.0).value)
+        self.restamp = bool(self.declare_parameter("restamp", True).value)
+        duration = float(self.declare_parameter("duration_s", 12.0).value)
+        rate = float(self.declare_parameter("rate_hz", 60.0).value)
+        config_file = self.declare_parameter("config_file", "").value or None
+        if bool(mcap_path) == bool(motion):
+            raise ValueError("set exactly one of the parameters mcap_path or motion (:=session)")
+        if motion and motion != "session":
+            raise ValueError(f"motion must be 'session', got {motion!r}")
+        if self.speed <= 0:
+            raise ValueError(f"speed must be > 0, got {self.speed}")
+        topics = {key: self.declare_parameter("topic." + key.replace("/", "_"), topic(key).name).value
+                  for key in STREAMS}
+        self.publishers_by_stream = {
+            key: self.create_publisher(_TYPES[key.split("/")[0]], name, qos_for(topic(key)))
+            for key, name in topics.items()}
+        if mcap_path:
+            self._source = lambda: mcap_samples(mcap_path, topics)
+        else:
+            self._source = lambda: generated_samples(duration, rate, config_file)
+        self.published = {key: 0 for key in STREAMS}
+        self.finished = threading.Event()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._play, daemon=True, name="star-replay")
+        self._thread.start()
+
+    def _play(self) -> None:
+        try:
+            while not self._stop.is_set():
+                start = time.monotonic()
+                for t, key, msg in self._source():
+                    delay = start + t / self.speed - time.monotonic()
+                    if delay > 0 and self._stop.wait(delay):
+                        return
+                    if self.restamp and hasattr(msg, "header"):
+                        msg.header.stamp = self.get_clock().now().to_msg()
+                    self.publishers_by_stream[key].publish(msg)
+                    self.published[key] += 1
+                if not self.loop:
+                    break
+            self.get_logger().info(f"replay finished: {self.published}")
+        except Exception as exc:   # a broken file must end the replay loudly, not silently
+            self.get_logger().error(f"replay failed: {type(exc).__name__}: {exc}")
+        finally:
+            self.finished.set()
+
+    def destroy_node(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
+        super().destroy_node()
+
+
+def main(argv: list[str] | None = None) -> int:
+    return node_main("star_teleop replay", DESCRIPTION, lambda: [ReplayNode()], argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
