@@ -82,9 +82,8 @@ class HandMotionGenerator:
             start = self.pose({**_PINCH_FINGERS, "thumb_cmc_abduction": 0.5, "thumb_cmc_flexion": 0.5,
                                "thumb_cmc_rotation": 0.6, "thumb_mcp": 0.3, "thumb_ip": 0.2}, relaxed)
             pinch = self._solve_pinch(start, gap, _THUMB_REACH + ("thumb_cmc_rotation",), _OPPOSITION)
-            if motion == "pinch":
-                return pinch
-            pinch[self._index["thumb_cmc_rotation"]] -= TILT_RAD     # pad rolled back, supinated
+            if motion == "tilted_thumb_pinch":
+                pinch[self._index["thumb_cmc_rotation"]] -= TILT_RAD   # pad rolled back, supinated
             return self._solve_pinch(self.pose({}, pinch), gap, _THUMB_REACH, 0.0)
         if motion == "finger_wiggle":
             return relaxed

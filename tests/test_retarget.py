@@ -1,0 +1,216 @@
+"""Retargeting core: hand kinematics through the couplings, DexPilot's objective and its
+auto-close projection, the orientation term, limits, filter, bounds and bad input."""
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from star_msgs_py.errors import ContractError
+from star_msgs_py.paths import config_path
+from star_msgs_py.robot_description import hand_model_path, joint_couplings
+from star_teleop.glove.model import GloveKinematics
+from star_teleop.motions import HandMotionGenerator
+from star_teleop.retarget import dexpilot
+from star_teleop.retarget.dexpilot import AutoCloseConfig
+from star_teleop.retarget.hand_kinematics import FINGERS, HandKinematics
+from star_teleop.retarget.solver import RetargetConfig, Retargeter
+
+# No wall-clock bound inside the tests: results must not depend on the machine's load.
+UNBOUNDED = dict(max_solve_time_s=10.0)
+
+
+@pytest.fixture(scope="module", params=["left", "right"])
+def kin(request):
+    return HandKinematics(request.param)
+
+
+@pytest.fixture(scope="module")
+def right():
+    return HandKinematics("right")
+
+
+def rotation_angle(a, b):
+    return np.degrees(np.arccos(np.clip((np.trace(a.T @ b) - 1) / 2, -1, 1)))
+
+
+def test_passive_joints_follow_the_mjcf_couplings(kin):
+    q = 0.5 * (kin.lower + kin.upper)
+    full = kin.full_configuration(q)
+    for c in joint_couplings(hand_model_path(kin.side)):
+        passive = full[kin.model.idx_qs[kin.model.getJointId(c.passive)]]
+        driver = full[kin.model.idx_qs[kin.model.getJointId(c.driver)]]
+        assert passive == pytest.approx(c.offset + c.ratio * driver)
+
+
+def test_jacobians_match_finite_differences_through_the_couplings(kin):
+    rng = np.random.default_rng(3)
+    q = rng.uniform(kin.lower, kin.upper)
+    p, r, lin, ang = [a.copy() for a in kin.forward_with_jacobians(q)]
+    eps = 1e-7
+    for j in range(kin.num_joints):
+        dq = np.zeros(kin.num_joints)
+        dq[j] = eps
+        p2, r2 = [a.copy() for a in kin.forward(q + dq)]
+        np.testing.assert_allclose((p2 - p) / eps, lin[:, :, j], atol=2e-6)
+        rel = np.einsum("kij,klj->kil", r2, r)                 # R2 R^T = I + [w eps]x
+        omega = np.stack([rel[:, 2, 1], rel[:, 0, 2], rel[:, 1, 0]], axis=1) / eps
+        np.testing.assert_allclose(omega, ang[:, :, j], atol=2e-6)
+
+
+def test_urdf_and_mjcf_of_the_hand_agree_on_fingertip_poses(kin):
+    urdf = pin.buildModelFromUrdf(str(config_path("robot", f"star_hand_{kin.side}.urdf")))
+    data = urdf.createData()
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        q = rng.uniform(kin.lower, kin.upper)
+        full = kin.full_configuration(q)
+        q_urdf = np.zeros(urdf.nq)
+        for j in range(1, kin.model.njoints):
+            q_urdf[urdf.idx_qs[urdf.getJointId(kin.model.names[j])]] = full[kin.model.idx_qs[j]]
+        pin.framesForwardKinematics(urdf, data, q_urdf)
+        positions, rotations = kin.forward(q)
+        for k, finger in enumerate(FINGERS):
+            tip = data.oMf[urdf.getFrameId(f"{kin.side}_{finger}_tip")]
+            np.testing.assert_allclose(tip.translation, positions[k], atol=1e-9)
+            np.testing.assert_allclose(tip.rotation, rotations[k], atol=1e-9)
+
+
+def test_dexpilot_vectors_are_finger_pairs_then_wrist_to_fingertip():
+    tips = np.arange(15, dtype=float).reshape(5, 3)
+    vectors = dexpilot.vectors(tips)
+    assert vectors.shape == (15, 3)
+    np.testing.assert_allclose(vectors[0], tips[0] - tips[1])        # thumb - index (S1)
+    np.testing.assert_allclose(vectors[4], tips[1] - tips[2])        # index - middle (S2)
+    np.testing.assert_allclose(vectors[10:], tips)                   # wrist (origin) to tips
+
+
+def test_reproduces_robot_fingertips_within_2_mm(kin):
+    """Human fingertips made by the robot's own FK along a smooth path through random
+    configurations (60 Hz-like steps): every frame is reproduced within 2 mm."""
+    rng = np.random.default_rng(0)
+    keys = rng.uniform(kin.lower, kin.upper, (5, kin.num_joints))
+    path = np.concatenate([np.linspace(keys[i], keys[i + 1], 40) for i in range(4)])
+    retargeter = Retargeter(kin, RetargetConfig(**UNBOUNDED))
+    retargeter.reset(path[0])
+    worst = 0.0
+    for q_true in path:
+        target_p, target_r = [a.copy() for a in kin.forward(q_true)]
+        q = retargeter.retarget(target_p, target_r)
+        assert np.all(q >= kin.lower) and np.all(q <= kin.upper)
+        worst = max(worst, np.linalg.norm(kin.forward(q)[0] - target_p, axis=1).max())
+    assert worst < 0.002
+
+
+def test_reaches_a_distant_pose_within_a_few_frames(right):
+    rng = np.random.default_rng(1)
+    for q_true in rng.uniform(right.lower, right.upper, (4, right.num_joints)):
+        target = [a.copy() for a in right.forward(q_true)]
+        retargeter = Retargeter(right, RetargetConfig(**UNBOUNDED))     # cold: neutral pose
+        for _ in range(8):                                            # the hand held still
+            q = retargeter.retarget(*target)
+        assert np.linalg.norm(right.forward(q)[0] - target[0], axis=1).max() < 0.002
+
+
+def near_pinch(kin, distance):
+    """A robot configuration whose thumb and index fingertips are ``distance`` apart."""
+    q = np.array([0.345, 0.872, 1.069, 0.017, 0.0, 0.0, 1.556, 0.6, 0.6, 0.6])
+    for mcp in np.linspace(1.556, 0.8, 400):
+        q[6] = mcp
+        p, _ = kin.forward(q)
+        if np.linalg.norm(p[0] - p[1]) >= distance:
+            return q.copy()
+    raise AssertionError("no near pinch found")
+
+
+@pytest.mark.parametrize("enabled", [False, True])
+def test_auto_close_snaps_a_near_pinch_shut_only_when_enabled(right, enabled):
+    q_human = near_pinch(right, 0.020)
+    human = [a.copy() for a in right.forward(q_human)]
+    config = RetargetConfig(auto_close=AutoCloseConfig(enabled=enabled), **UNBOUNDED)
+    retargeter = Retargeter(right, config)
+    retargeter.reset(q_human)
+    for _ in range(10):
+        q = retargeter.retarget(*human)
+    p, _ = right.forward(q)
+    distance = np.linalg.norm(p[0] - p[1])
+    if enabled:
+        assert distance < 0.004, "auto-close must pull the pinch shut"
+        assert retargeter.dexpilot.projected[0]
+    else:
+        assert abs(distance - 0.020) < 0.002, "without auto-close the 2 cm gap is kept"
+        assert not retargeter.dexpilot.projected.any()
+
+
+def test_auto_close_releases_beyond_the_escape_distance():
+    targets = dexpilot.DexPilotTargets(auto_close=AutoCloseConfig(enabled=True))
+    tips = np.zeros((5, 3))
+    tips[:, 2] = 0.15
+    tips[:, 1] = [0.0, 0.5, 1.0, 1.5, 2.0]          # fingers far apart
+    for thumb_index, expected in ((0.025, True), (0.04, True), (0.06, False)):
+        tips[1] = tips[0] + [0.0, thumb_index, 0.0]
+        _, weights = targets.update(tips)
+        assert targets.projected[0] == expected, thumb_index
+        assert weights[0] == (200.0 if expected else 1.0)
+
+
+def test_orientation_term_lowers_thumb_orientation_error_on_tilted_thumb_inputs(right):
+    glove = GloveKinematics("right")
+    frames = [glove.fingertips(a) for a in
+              HandMotionGenerator(glove).motion("tilted_thumb_pinch", 2.0, 30.0).angles]
+    errors = {}
+    for weight in (0.0, 0.1):
+        retargeter = Retargeter(right, RetargetConfig(orientation_weights={"thumb": weight}, **UNBOUNDED))
+        errors[weight] = np.mean([rotation_angle(right.forward(retargeter.retarget(p, r))[1][0], r[0])
+                                  for p, r in frames])
+    assert errors[0.1] < 0.5 * errors[0.0], errors
+    assert errors[0.1] < 20.0, errors
+
+
+def test_unreachable_targets_stay_within_joint_limits(right):
+    retargeter = Retargeter(right, RetargetConfig(**UNBOUNDED))
+    tips = np.tile([0.3, 0.0, -0.2], (5, 1))        # behind the wrist, far out of reach
+    for _ in range(5):
+        q = retargeter.retarget(tips)
+        assert np.all(q >= right.lower) and np.all(q <= right.upper)
+        assert np.isfinite(retargeter.report.cost)
+
+
+def test_iterations_are_bounded(right):
+    retargeter = Retargeter(right, RetargetConfig(max_iterations=2, **UNBOUNDED))
+    p, r = [a.copy() for a in right.forward(right.upper * 0.9)]
+    retargeter.retarget(p, r)
+    assert retargeter.report.iterations <= 2
+
+
+def test_low_pass_filter_smooths_the_output(right):
+    plain = Retargeter(right, RetargetConfig(**UNBOUNDED))
+    smooth = Retargeter(right, RetargetConfig(low_pass_alpha=0.25, **UNBOUNDED))
+    start = [a.copy() for a in right.forward(right.neutral)]
+    for r in (plain, smooth):
+        r.retarget(*start)
+    target = [a.copy() for a in right.forward(right.neutral + 0.2)]
+    q_plain, q_smooth = plain.retarget(*target), smooth.retarget(*target)
+    step_plain = q_plain - right.neutral
+    np.testing.assert_allclose(q_smooth - right.neutral, 0.25 * (smooth.q - right.neutral), atol=1e-9)
+    assert np.abs(q_smooth - right.neutral).max() < np.abs(step_plain).max()
+
+
+def test_nan_or_misshaped_input_is_rejected_and_changes_nothing(right):
+    retargeter = Retargeter(right)
+    p, r = [a.copy() for a in right.forward(right.neutral)]
+    q_before = retargeter.q.copy()
+    bad = p.copy()
+    bad[2, 1] = np.nan
+    with pytest.raises(ContractError, match="NaN"):
+        retargeter.retarget(bad, r)
+    with pytest.raises(ContractError, match="shape"):
+        retargeter.retarget(p[:4], r)
+    np.testing.assert_array_equal(retargeter.q, q_before)
+
+
+def test_config_rejects_unknown_fingers_and_bad_values():
+    with pytest.raises(ValueError, match="unknown fingers"):
+        RetargetConfig(orientation_weights={"pinky": 1.0})
+    with pytest.raises(ValueError, match="low_pass_alpha"):
+        RetargetConfig(low_pass_alpha=0.0)
+    with pytest.raises(ValueError, match="escape_dist"):
+        AutoCloseConfig(project_dist=0.06, escape_dist=0.05)
