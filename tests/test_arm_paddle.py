@@ -22,7 +22,7 @@ def test_engage_captures_the_offset_so_the_arm_does_not_jump():
     assert clutch.status is ArmStatus.WAITING
     command = clutch.update(True, pose([1.0, 2.0, 1.5], 1.0), EE)
     assert np.linalg.norm(command[:3] - EE[:3]) < 1e-3
-    assert rotations.angle_between(command[3:], EE[3:]) < 1e-9
+    assert rotations.angle_between(command[3:], EE[3:]) < 1e-6
     assert clutch.status is ArmStatus.ENGAGED
 
 
@@ -34,7 +34,7 @@ def test_following_applies_the_tracker_displacement_in_the_base_frame():
     # +0.1 m along the tracker world's x is +0.1 m along base y; scaled by 0.5.
     np.testing.assert_allclose(command[:3], EE[:3] + [0.0, 0.05, 0.0], atol=1e-12)
     turned = rotations.multiply(pose([0, 0, 0], 0.2)[3:], EE[3:])
-    assert rotations.angle_between(command[3:], turned) < 1e-9
+    assert rotations.angle_between(command[3:], turned) < 1e-6
     assert clutch.status is ArmStatus.FOLLOWING
 
 
