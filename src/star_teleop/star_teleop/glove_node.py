@@ -121,6 +121,7 @@ class GloveTeleopNode(Node):
         self.config = config or load_teleop_config(path or None)
         sides = list(self.get_parameter("sides").value)
         if not sides or set(sides) - set(SIDES):
+            Node.destroy_node(self)
             raise ValueError(f"parameter sides must be a non-empty subset of {SIDES}, got {sides}")
         self.paddle = Paddle(self.config.paddle)
         self._paddle_lock = threading.Lock()

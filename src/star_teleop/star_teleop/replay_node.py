@@ -4,7 +4,8 @@ Publishes the glove, tracker and paddle streams either from an MCAP file (``mcap
 rosbag2's MCAP, or any MCAP with ``ros2msg`` schemas and CDR messages, e.g. the recorder's) at
 their recorded pace, or generated (``motion:=session``): both hands cycling through the human
 motions of :mod:`star_teleop.motions` with moving wrist trackers and one engage press.
-Header stamps are rewritten to the publish time unless ``restamp:=false``.
+Header stamps are rewritten to the publish time unless ``restamp:=false``; playback starts
+after ``delay_s`` (default 1 s) so subscribers are discovered first.
 """
 from __future__ import annotations
 
@@ -80,15 +81,16 @@ class ReplayNode(Node):
         self.loop = bool(self.declare_parameter("loop", False).value)
         self.speed = float(self.declare_parameter("speed", 1.0).value)
         self.restamp = bool(self.declare_parameter("restamp", True).value)
+        self.delay_s = float(self.declare_parameter("delay_s", 1.0).value)   # DDS discovery
         duration = float(self.declare_parameter("duration_s", 12.0).value)
         rate = float(self.declare_parameter("rate_hz", 60.0).value)
         config_file = self.declare_parameter("config_file", "").value or None
         if bool(mcap_path) == bool(motion):
-            raise ValueError("set exactly one of the parameters mcap_path or motion (:=session)")
+            self._refuse("set exactly one of the parameters mcap_path or motion (:=session)")
         if motion and motion != "session":
-            raise ValueError(f"motion must be 'session', got {motion!r}")
+            self._refuse(f"motion must be 'session', got {motion!r}")
         if self.speed <= 0:
-            raise ValueError(f"speed must be > 0, got {self.speed}")
+            self._refuse(f"speed must be > 0, got {self.speed}")
         topics = {key: self.declare_parameter("topic." + key.replace("/", "_"), topic(key).name).value
                   for key in STREAMS}
         self.publishers_by_stream = {
@@ -104,8 +106,14 @@ class ReplayNode(Node):
         self._thread = threading.Thread(target=self._play, daemon=True, name="star-replay")
         self._thread.start()
 
+    def _refuse(self, why: str) -> None:
+        Node.destroy_node(self)
+        raise ValueError(why)
+
     def _play(self) -> None:
         try:
+            if self._stop.wait(self.delay_s):
+                return
             while not self._stop.is_set():
                 start = time.monotonic()
                 for t, key, msg in self._source():

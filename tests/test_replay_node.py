@@ -1,0 +1,84 @@
+"""The replay node: glove, tracker and paddle streams from an MCAP file at their recorded pace,
+and a generated session; both over real DDS."""
+import time
+
+import numpy as np
+import pytest
+from mcap.writer import Writer
+from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState, Joy
+
+from star_msgs_py.contract import topic
+from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
+from star_msgs_py.pose_codec import encode_pose
+from star_msgs_py.qos import subscriber_qos
+from star_teleop.replay_node import ReplayNode
+
+GLOVE_NAMES = [f"right_glove_j{i}" for i in range(3)]
+
+
+def write_session(path, count=30, period_s=0.02):
+    """A small MCAP the way rosbag2 lays it out: ros2msg schemas, CDR messages, log times."""
+    with open(path, "wb") as handle:
+        writer = Writer(handle)
+        writer.start(profile="ros2", library="test")
+        channels = {}
+        for key, type_name in (("glove/right", "sensor_msgs/msg/JointState"),
+                               ("tracker/right", "geometry_msgs/msg/PoseStamped"),
+                               ("paddle", "sensor_msgs/msg/Joy"),
+                               ("left_hand/tactile", "sensor_msgs/msg/PointCloud2")):
+            schema = writer.register_schema(type_name, "ros2msg", b"")
+            channels[key] = writer.register_channel(topic(key).name, "cdr", schema)
+        t0 = 1_000_000_000
+        for k in range(count):
+            stamp = t0 + int(k * period_s * 1e9)
+            glove = encode_joint_state(GLOVE_NAMES, np.full(3, 0.01 * k), stamp_ns=stamp)
+            pose = encode_pose(np.array([0.1 * k, 0, 0, 0, 0, 0, 1.0]), stamp_ns=stamp)
+            for key, msg in (("glove/right", glove), ("tracker/right", pose),
+                             ("paddle", Joy(buttons=[k % 2, 0, 0, 0, 0]))):
+                writer.add_message(channels[key], log_time=stamp, data=serialize_message(msg),
+                                   publish_time=stamp)
+        writer.finish()
+
+
+def test_replays_an_mcap_in_order_at_its_pace(ros, tmp_path):
+    path = tmp_path / "session_0.mcap"
+    write_session(path)
+    glove = ros.subscribe(topic("glove/right").name, JointState, subscriber_qos(topic("glove/right")))
+    paddle = ros.subscribe(topic("paddle").name, Joy, subscriber_qos(topic("paddle")))
+    node = ros.add(ReplayNode(context=ros.context, parameter_overrides=[
+        Parameter("mcap_path", value=str(path)), Parameter("restamp", value=False),
+        Parameter("delay_s", value=0.5)]))
+    assert node.finished.wait(20)
+    assert node.published == {"glove/left": 0, "glove/right": 30, "tracker/left": 0,
+                              "tracker/right": 30, "paddle": 30}
+    messages = glove.wait_for(25, timeout=10)              # best effort: allow a few losses
+    values = [decode_joint_state(m, GLOVE_NAMES)[0] for m in messages]
+    assert values == sorted(values), "replayed in recorded order"
+    arrival = np.array(glove.receive_times)
+    assert arrival[-1] - arrival[0] > 0.4, "paced like the recording (30 x 20 ms)"
+    assert messages[0].header.stamp.sec == 1                # restamp:=false keeps the stamps
+    paddle.wait_for(25, timeout=10)
+
+
+def test_generated_session_drives_every_stream(ros):
+    inboxes = {key: ros.subscribe(topic(key).name, cls, subscriber_qos(topic(key)))
+               for key, cls in (("glove/left", JointState), ("glove/right", JointState),
+                                ("tracker/left", "geometry_msgs/msg/PoseStamped"),
+                                ("paddle", Joy))}
+    node = ros.add(ReplayNode(context=ros.context, parameter_overrides=[
+        Parameter("motion", value="session"), Parameter("duration_s", value=1.0),
+        Parameter("rate_hz", value=30.0), Parameter("delay_s", value=0.5)]))
+    assert node.finished.wait(20)
+    for key, inbox in inboxes.items():
+        inbox.wait_for(3, timeout=10)
+    assert len(inboxes["glove/left"].last.name) == 21
+    now = ros.probe.get_clock().now().nanoseconds
+    assert abs(now - (inboxes["glove/right"].last.header.stamp.sec * 1e9
+                      + inboxes["glove/right"].last.header.stamp.nanosec)) < 5e9, "restamped"
+
+
+def test_replay_needs_exactly_one_source(ros):
+    with pytest.raises(ValueError, match="exactly one"):
+        ReplayNode(context=ros.context)
