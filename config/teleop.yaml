@@ -34,9 +34,9 @@ retarget:
     pinch_weight: 200.0
     spread_weight: 400.0
   low_pass_alpha: null         # in (0, 1]: y += alpha (q - y) on the output; null = off
-  max_iterations: 12           # Levenberg-Marquardt iterations per frame
+  max_iterations: 8            # Levenberg-Marquardt iterations per frame (warm-started)
   max_solve_time_s: 0.003      # per hand per frame; the best iterate so far is used after it
-  step_tolerance: 1.0e-3       # rad: a smaller step ends the solve
+  step_tolerance: 3.0e-3       # rad: a smaller step is the last one
 
 arm:
   # Calibration: pose of the tracker world in the robot base frame (base_link).

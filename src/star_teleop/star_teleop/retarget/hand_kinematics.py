@@ -50,7 +50,9 @@ class HandKinematics:
         self.rotations = self._poses[:, :3, :3]
         self.linear_jacobians = np.zeros((len(FINGERS), 3, len(self.joint_names)))
         self.angular_jacobians = np.zeros((len(FINGERS), 3, len(self.joint_names)))
-        self._full_jacobians = np.zeros((len(FINGERS), 6, self.model.nv))
+        # Coupling restricted to the joints that move each fingertip: (5, nv, 10).
+        self._tip_coupling = np.stack([self._support_mask(f)[:, None] * self.coupling
+                                       for f in self.tip_frame_ids])
 
     @property
     def num_joints(self) -> int:
@@ -79,16 +81,19 @@ class HandKinematics:
         """Positions, rotations and the fingertip Jacobians w.r.t. the actuated joints.
 
         ``linear`` (5, 3, 10) maps joint velocities to the fingertip origin's velocity and
-        ``angular`` (5, 3, 10) to its angular velocity, both in the hand base frame
-        (pinocchio's LOCAL_WORLD_ALIGNED), through the passive-joint coupling.
+        ``angular`` (5, 3, 10) to its angular velocity, both in the hand base frame (pinocchio's
+        LOCAL_WORLD_ALIGNED), through the passive-joint coupling. They are formed from the one
+        world Jacobian of ``computeJointJacobians`` for all five fingertips at once: the point
+        velocity is ``v_O + w x p`` and each fingertip only moves with the joints supporting it.
         """
         pin.computeJointJacobians(self.model, self.data, self.full_configuration(q))
         for k, frame in enumerate(self.tip_frame_ids):
-            self._full_jacobians[k] = pin.getFrameJacobian(
-                self.model, self.data, frame, pin.LOCAL_WORLD_ALIGNED)
-            self._poses[k] = self.data.oMf[frame].homogeneous   # updated by getFrameJacobian
-        np.matmul(self._full_jacobians[:, :3], self.coupling, out=self.linear_jacobians)
-        np.matmul(self._full_jacobians[:, 3:], self.coupling, out=self.angular_jacobians)
+            self._poses[k] = pin.updateFramePlacement(self.model, self.data, frame).homogeneous
+        world = self.data.J                                   # (6, nv), spatial, world origin
+        lever = np.einsum("ijk,fk->fij", _LEVI_CIVITA, self.positions)   # [p]x^T: w -> w x p
+        point = world[:3] + lever @ world[3:]                 # (5, 3, nv)
+        np.matmul(point, self._tip_coupling, out=self.linear_jacobians)
+        np.matmul(world[3:], self._tip_coupling, out=self.angular_jacobians)
         return self.positions, self.rotations, self.linear_jacobians, self.angular_jacobians
 
     def _coupling_map(self, path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -120,6 +125,13 @@ class HandKinematics:
             raise ValueError(f"joint {joint!r} is not a 1-DoF joint with matching q/v index")
         return self.model.idx_qs[joint_id]
 
+    def _support_mask(self, frame: int) -> np.ndarray:
+        mask = np.zeros(self.model.nv)
+        for joint in self.model.supports[self.model.frames[frame].parentJoint]:
+            if joint > 0:
+                mask[self.model.idx_vs[joint]] = 1.0
+        return mask
+
     def _frame_id(self, name: str) -> int:
         if not self.model.existFrame(name):
             raise ValueError(f"hand model has no frame {name!r}")
@@ -131,3 +143,14 @@ class HandKinematics:
         if not self.data.oMf[base].isIdentity(1e-12):
             raise ValueError(f"{hand_frame(self.side)} is not at the model origin; fingertip "
                              "poses must be expressed in the hand base frame")
+
+
+def levi_civita() -> np.ndarray:
+    """The permutation tensor: ``einsum("ijk,mk->mij", eps, u) @ w == cross(w, u)``."""
+    eps = np.zeros((3, 3, 3))
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        eps[i, j, k], eps[i, k, j] = 1.0, -1.0
+    return eps
+
+
+_LEVI_CIVITA = levi_civita()

@@ -24,10 +24,11 @@ from star_msgs_py.errors import ShapeError, require_finite
 
 from .dexpilot import (NUM_VECTORS, SELECTION, AutoCloseConfig, DexPilotTargets, VectorWeights,
                        huber)
-from .hand_kinematics import FINGERS, HandKinematics
+from .hand_kinematics import FINGERS, HandKinematics, levi_civita
 
-_AXES = (2, 0)
-_MIN_DAMPING, _MAX_DAMPING = 1e-3, 1e3     # Marquardt damping, relative to diag(H)   # fingertip frame columns compared: z (along the finger), x (pad normal)
+_AXES = (2, 0)    # fingertip frame columns compared: z (along the finger), x (pad normal)
+_MIN_DAMPING, _MAX_DAMPING = 1e-3, 1e3     # Marquardt damping, relative to diag(H)
+_PIN_STIFFNESS = 1e9                        # diag(H) entries are ~1e-3..1
 
 
 @dataclass(frozen=True)
@@ -40,17 +41,19 @@ class RetargetConfig:
     temporal_weight: float = 4e-3
     auto_close: AutoCloseConfig = AutoCloseConfig()
     low_pass_alpha: float | None = None
-    max_iterations: int = 12
+    max_iterations: int = 8
     max_solve_time_s: float = 0.003
-    step_tolerance: float = 1e-3
+    step_tolerance: float = 3e-3
 
     def __post_init__(self) -> None:
         unknown = set(self.orientation_weights) - set(FINGERS)
         if unknown:
             raise ValueError(f"orientation_weights names unknown fingers {sorted(unknown)}; "
                              f"fingers are {FINGERS}")
-        if any(w < 0 for w in self.orientation_weights.values()) or self.temporal_weight < 0:
-            raise ValueError("retargeting weights must be non-negative")
+        if any(w < 0 for w in self.orientation_weights.values()):
+            raise ValueError("orientation weights must be non-negative")
+        if not self.temporal_weight > 0:
+            raise ValueError("temporal_weight must be > 0 (it keeps the least squares well posed)")
         if self.low_pass_alpha is not None and not 0.0 < self.low_pass_alpha <= 1.0:
             raise ValueError(f"low_pass_alpha must be in (0, 1] or null, got {self.low_pass_alpha}")
         if self.max_iterations < 1 or self.huber_delta <= 0:
@@ -83,7 +86,7 @@ class Retargeter:
                             + axis_column[:, None])       # into rotations.reshape(-1)
         self._axis_row_weight = np.repeat(2.0 * weights[self._axis_finger], 3)
         self._human_axes = np.zeros((len(self._axis_finger), 3))
-        self._eye = np.eye(kinematics.num_joints)
+        self._regularizer = 2.0 * config.temporal_weight * np.eye(kinematics.num_joints)
         self.q = kinematics.neutral.copy()        # last solution (warm start)
         self._filtered: np.ndarray | None = None
         self._damping = _MIN_DAMPING
@@ -125,10 +128,11 @@ class Retargeter:
         damping = self._damping
         report = SolveReport(iterations=1, cost=cost)
         while True:
-            q_new = np.clip(q + self._box_step(q, hess, grad, damping), kin.lower, kin.upper)
+            q_new = np.minimum(np.maximum(q + self._box_step(q, hess, grad, damping), kin.lower),
+                               kin.upper)
             step = q_new - q
-            if float(np.max(np.abs(step))) < cfg.step_tolerance:
-                q = q_new            # a step this small is in Gauss-Newton's quadratic regime
+            if float(np.abs(step).max()) < cfg.step_tolerance and damping < 1.0:
+                q = q_new            # a small undamped step: Gauss-Newton's quadratic regime
                 report.converged = True
                 break
             if (report.iterations >= cfg.max_iterations
@@ -185,40 +189,36 @@ class Retargeter:
         reg = 2.0 * self.config.temporal_weight
         dq = q - q_prev
         cost += 0.5 * reg * float(dq @ dq)
-        hess += reg * self._eye
+        hess += self._regularizer
         grad += reg * dq
         return cost, hess, grad
 
     def _box_step(self, q: np.ndarray, hess: np.ndarray, grad: np.ndarray, damping: float
                   ) -> np.ndarray:
-        """Damped Newton step; joints on a limit that the gradient pushes outward stay put."""
-        system = hess * (1.0 + damping * self._eye)
-        system.flat[::system.shape[0] + 1] += 1e-12
-        pinned = ((q <= self.kin.lower) & (grad > 0)) | ((q >= self.kin.upper) & (grad < 0))
-        if pinned.any():
-            system[pinned, :] = 0.0
-            system[:, pinned] = 0.0
-            system[pinned, pinned] = 1.0
+        """Damped Newton step; joints on a limit that the gradient pushes outward stay put
+        (their row gets a stiff diagonal and no gradient, which decouples them)."""
+        system = hess.copy()
+        diagonal = system.ravel()[::system.shape[0] + 1]        # a view: Marquardt damping
+        diagonal *= 1.0 + damping
+        pinned = np.where(grad > 0, q <= self.kin.lower, q >= self.kin.upper)
+        any_pinned = pinned.any()
+        if any_pinned:
+            diagonal[pinned] += _PIN_STIFFNESS
             grad = np.where(pinned, 0.0, grad)
         factor = eigenpy.LLT(system)
         if factor.info() != eigenpy.ComputationInfo.Success:
             return np.zeros_like(grad)
-        return factor.solve(-grad)
+        step = factor.solve(-grad)
+        return np.where(pinned, 0.0, step) if any_pinned else step   # stay exactly on the limit
 
     @staticmethod
     def _checked(array: np.ndarray, shape: tuple[int, ...], what: str) -> np.ndarray:
         array = np.asarray(array, dtype=np.float64)
         if array.shape != shape:
             raise ShapeError(f"{what} must have shape {shape}, got {array.shape}")
-        require_finite(array, what)
+        if not np.isfinite(array).all():
+            require_finite(array, what)       # raises, naming the bad entries
         return array
 
 
-def _levi_civita() -> np.ndarray:
-    eps = np.zeros((3, 3, 3))
-    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-        eps[i, j, k], eps[i, k, j] = 1.0, -1.0
-    return eps
-
-
-_LEVI_CIVITA = _levi_civita()
+_LEVI_CIVITA = levi_civita()

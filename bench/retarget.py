@@ -1,0 +1,255 @@
+"""Benchmark: hand retargeting per hand per frame, STAR's solver against dex-retargeting 0.5.0's
+DexPilotOptimizer (the field's reference) on the same robot hand URDF and the same inputs, in
+one process; then glove-message-in to command-out latency of the glove node through real DDS.
+
+    source scripts/env.sh
+    pip install -r requirements-bench.txt -c requirements.txt   # dex-retargeting (make bench does it)
+    python bench/retarget.py [--seconds 3]
+
+Inputs: every generated human motion (power grasp, pinch, tilted-thumb pinch, finger wiggle) at
+60 Hz through the skeleton-glove FK, both hands. Loss = DexPilot's vector loss (Huber, the
+reference's weights) against the same per-frame targets for every method; position error = mean
+fingertip distance robot vs glove; thumb error = rotation angle between the fingertip frames.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import median, percentile, print_table  # noqa: E402
+
+from star_msgs_py.contract import SIDES, hand_joint_names  # noqa: E402
+from star_msgs_py.paths import config_path  # noqa: E402
+from star_teleop.glove.model import GloveKinematics  # noqa: E402
+from star_teleop.motions import MOTIONS, HandMotionGenerator  # noqa: E402
+from star_teleop.retarget.dexpilot import (AutoCloseConfig, DexPilotTargets, VectorWeights,  # noqa: E402
+                                           vector_loss)
+from star_teleop.retarget.hand_kinematics import FINGERS, HandKinematics  # noqa: E402
+from star_teleop.retarget.solver import RetargetConfig, Retargeter  # noqa: E402
+from star_teleop.teleop_config import load_teleop_config  # noqa: E402
+
+HUBER_DELTA = 0.03          # dex-retargeting DexPilotOptimizer's default
+REFERENCE_WEIGHTS = VectorWeights(finger=1.0, wrist=15.0)
+
+
+def dex_retargeter(side: str, auto_close: bool):
+    """dex-retargeting's DexPilot on the hand URDF; auto-close off = project_dist 0."""
+    from dex_retargeting.retargeting_config import RetargetingConfig
+
+    config = RetargetingConfig(
+        type="dexpilot", urdf_path=str(config_path("robot", f"star_hand_{side}.urdf")),
+        wrist_link_name=f"{side}_hand_base",
+        finger_tip_link_names=[f"{side}_{f}_tip" for f in FINGERS],
+        target_joint_names=hand_joint_names(side), low_pass_alpha=-1.0,
+        project_dist=0.03 if auto_close else 0.0, escape_dist=0.05)
+    retargeting = config.build()
+    index = [retargeting.joint_names.index(n) for n in hand_joint_names(side)]
+
+    def solve(positions, rotations, vectors):
+        return retargeting.retarget(vectors)[index].astype(np.float64)
+    return solve
+
+
+def star_retargeter(side: str, kin: HandKinematics, auto_close: bool, orientation: bool):
+    base = load_teleop_config().retarget
+    config = RetargetConfig(
+        huber_delta=HUBER_DELTA, vector_weights=REFERENCE_WEIGHTS,
+        orientation_weights=base.orientation_weights if orientation else {},
+        temporal_weight=base.temporal_weight, auto_close=AutoCloseConfig(enabled=auto_close),
+        max_iterations=base.max_iterations, max_solve_time_s=base.max_solve_time_s,
+        step_tolerance=base.step_tolerance)
+    retargeter = Retargeter(kin, config)
+
+    def solve(positions, rotations, vectors):
+        return retargeter.retarget(positions, rotations)
+    return solve
+
+
+def rotation_angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip((np.trace(a.T @ b) - 1.0) / 2.0, -1.0, 1.0))))
+
+
+def run_method(solve, frames, kin: HandKinematics, auto_close: bool) -> dict:
+    judge = DexPilotTargets(REFERENCE_WEIGHTS, AutoCloseConfig(enabled=auto_close))
+    times, losses, position_errors, thumb_errors = [], [], [], []
+    for positions, rotations in frames:
+        targets, weights = judge.update(positions)
+        start = time.perf_counter()
+        q = solve(positions, rotations, targets.copy())
+        times.append(time.perf_counter() - start)
+        robot_positions, robot_rotations = kin.forward(q)
+        losses.append(vector_loss(robot_positions, targets, weights, HUBER_DELTA))
+        position_errors.append(float(np.linalg.norm(robot_positions - positions, axis=1).mean()))
+        thumb_errors.append(rotation_angle_deg(robot_rotations[0], rotations[0]))
+    return {"times": times, "loss": losses, "pos": position_errors, "thumb": thumb_errors}
+
+
+def solver_benchmark(seconds: float) -> None:
+    methods = [("dex-retargeting DexPilot", "dex", False), ("STAR position only", "star", False),
+               ("STAR + orientation (default)", "star", True)]
+    rows, summary = [], {}
+    for auto_close in (False, True):
+        for side in SIDES:
+            kin, glove = HandKinematics(side), GloveKinematics(side)
+            generator = HandMotionGenerator(glove, seed=1)
+            for motion in MOTIONS:
+                frames = [glove.fingertips(a) for a in generator.motion(motion, seconds, 60.0).angles]
+                for label, kind, orientation in methods:
+                    solve = dex_retargeter(side, auto_close) if kind == "dex" else \
+                        star_retargeter(side, kin, auto_close, orientation)
+                    result = run_method(solve, frames, kin, auto_close)
+                    key = (auto_close, label)
+                    for name, values in result.items():
+                        summary.setdefault(key, {}).setdefault(name, []).extend(values)
+                    if side == "right":
+                        rows.append([("on" if auto_close else "off"), motion, label,
+                                     1e3 * median(result["times"]), 1e3 * percentile(result["times"], 99),
+                                     1e3 * statistics.fmean(result["loss"]),
+                                     1e3 * statistics.fmean(result["pos"]),
+                                     statistics.fmean(result["thumb"])])
+    print_table(f"Retargeting, right hand, {seconds:g} s per motion at 60 Hz (per frame)",
+                ["auto-close", "motion", "method", "median ms", "p99 ms", "loss x1e3",
+                 "pos err mm", "thumb err deg"], rows)
+    totals = []
+    for auto_close in (False, True):
+        dex = summary[(auto_close, methods[0][0])]
+        for label, _, _ in methods:
+            s = summary[(auto_close, label)]
+            totals.append([("on" if auto_close else "off"), label, 1e3 * median(s["times"]),
+                           1e3 * percentile(s["times"], 99),
+                           median(dex["times"]) / median(s["times"]),
+                           1e3 * statistics.fmean(s["loss"]),
+                           statistics.fmean(s["loss"]) / statistics.fmean(dex["loss"]),
+                           1e3 * statistics.fmean(s["pos"]), statistics.fmean(s["thumb"])])
+    print_table("All motions, both hands (per hand per frame); speed-up and loss ratio vs "
+                "dex-retargeting in the same run",
+                ["auto-close", "method", "median ms", "p99 ms", "speed-up", "loss x1e3",
+                 "loss / dex", "pos err mm", "thumb err deg"], totals)
+
+
+RELAY_NODE = """
+import sys
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from star_msgs_py.qos import qos_for, subscriber_qos
+from star_msgs_py.runtime import node_main
+
+def make():
+    node = Node("bench_relay")
+    out = node.create_publisher(JointState, "/bench/relay_out", qos_for("command"))
+    node.create_subscription(JointState, "/bench/relay_in", out.publish, subscriber_qos("sensor"))
+    return [node]
+
+sys.exit(node_main("bench-relay", "JointState relay", make))
+"""
+
+
+def latency_benchmark(seconds: float) -> None:
+    """Glove JointState in -> joint_command out through Fast DDS, the glove node in its own
+    process (as deployed), against a plain JointState relay process on the same path."""
+    import os
+    import subprocess
+
+    import rclpy
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState, Joy
+
+    from star_msgs_py.contract import topic
+    from star_msgs_py.joint_codec import encode_joint_state
+    from star_msgs_py.qos import qos_for, subscriber_qos
+    from star_msgs_py.runtime import SpinThread, claim_domain_id, force_localhost_discovery
+    from star_msgs_py.stamps import stamp_to_ns
+
+    force_localhost_discovery()
+    claim_domain_id()
+    processes = [subprocess.Popen([sys.executable, "-m", "star_teleop.glove_node"], env=os.environ.copy(),
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
+                 subprocess.Popen([sys.executable, "-c", RELAY_NODE], env=os.environ.copy())]
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    probe = Node("bench_probe", context=context)
+    latencies: dict[str, list[float]] = {side: [] for side in SIDES} | {"relay": []}
+    sent_stamps: set[int] = set()
+
+    def receiver(key):
+        def on_message(msg):
+            stamp = stamp_to_ns(msg.header.stamp)
+            if stamp in sent_stamps:          # not a command republished while holding
+                latencies[key].append((probe.get_clock().now().nanoseconds - stamp) * 1e-9)
+        return on_message
+    for side in SIDES:
+        probe.create_subscription(JointState, topic(f"{side}_hand/joint_command").name, receiver(side),
+                                  subscriber_qos(topic(f"{side}_hand/joint_command")))
+    probe.create_subscription(JointState, "/bench/relay_out", receiver("relay"), qos_for("command"))
+    gloves = {side: GloveKinematics(side) for side in SIDES}
+    motions = {side: HandMotionGenerator(gloves[side]).motion("finger_wiggle", seconds, 60.0).angles
+               for side in SIDES}
+    glove_pubs = {side: probe.create_publisher(JointState, topic(f"glove/{side}").name,
+                                               qos_for(topic(f"glove/{side}"))) for side in SIDES}
+    relay_in = probe.create_publisher(JointState, "/bench/relay_in", qos_for("sensor"))
+    paddle = probe.create_publisher(Joy, topic("paddle").name, qos_for(topic("paddle")))
+    spin = SpinThread([probe], context=context, num_threads=2).start()
+    try:
+        deadline = time.monotonic() + 30
+        while (paddle.get_subscription_count() < 1 or relay_in.get_subscription_count() < 1
+               or any(p.get_subscription_count() < 1 for p in glove_pubs.values())):
+            if time.monotonic() > deadline:
+                raise RuntimeError("the glove node or the relay did not come up within 30 s")
+            time.sleep(0.1)
+        time.sleep(1.0)
+        for buttons in ([0] * 5, [1, 0, 0, 0, 0], [0] * 5):
+            paddle.publish(Joy(buttons=buttons))
+            time.sleep(0.2)
+        names = {side: gloves[side].joint_names for side in SIDES}
+        for k in range(len(motions["left"])):
+            start = time.perf_counter()
+            now = probe.get_clock().now().nanoseconds
+            sent_stamps.add(now)
+            for side in SIDES:
+                glove_pubs[side].publish(encode_joint_state(names[side], motions[side][k], stamp_ns=now))
+            relay_in.publish(encode_joint_state(names["left"], motions["left"][k], stamp_ns=now))
+            time.sleep(max(0.0, 1 / 60 - (time.perf_counter() - start)))
+        time.sleep(0.5)
+    finally:
+        spin.stop()
+        probe.destroy_node()
+        context.try_shutdown()
+        for process in processes:
+            process.terminate()
+            process.wait(timeout=10)
+    sent = len(motions["left"])
+    relay_median = median(latencies["relay"])
+    rows = []
+    for key in (*SIDES, "relay"):
+        values = latencies[key]
+        label = f"glove node, {key} hand" if key in SIDES else "plain relay node (reference)"
+        rows.append([label, f"{len(values)}/{sent}", 1e3 * median(values), 1e3 * percentile(values, 99),
+                     median(values) / relay_median])
+    print_table(f"Glove message in -> joint_command out through Fast DDS, 60 Hz, both hands, "
+                f"{seconds:g} s; glove node and relay each in their own process",
+                ["path", "delivered", "median ms", "p99 ms", "x relay"], rows)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seconds", type=float, default=3.0, help="seconds of each motion")
+    parser.add_argument("--latency-seconds", type=float, default=10.0)
+    args = parser.parse_args()
+    try:
+        import dex_retargeting  # noqa: F401
+    except ImportError:
+        sys.exit("dex-retargeting is missing: pip install -r requirements-bench.txt -c requirements.txt")
+    solver_benchmark(args.seconds)
+    latency_benchmark(args.latency_seconds)
+
+
+if __name__ == "__main__":
+    main()
