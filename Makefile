@@ -15,9 +15,10 @@ test:
 demo:
 	@$(ENV) python scripts/demo.py
 
-## Run every benchmark and print its table.
+## Run every benchmark and print its table (benchmark-only references: requirements-bench.txt).
 bench:
-	@$(ENV) for b in bench/[a-z]*.py; do python "$$b" || exit 1; done
+	@$(ENV) pip install --quiet -r requirements-bench.txt -c requirements.txt && \
+		for b in bench/[a-z]*.py; do python "$$b" || exit 1; done
 
 ## Draw the taxel layout of both hands to out/taxel_layout.png.
 layout:

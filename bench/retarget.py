@@ -14,9 +14,9 @@ fingertip distance robot vs glove; thumb error = rotation angle between the fing
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import statistics
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -243,9 +243,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=3.0, help="seconds of each motion")
     parser.add_argument("--latency-seconds", type=float, default=10.0)
     args = parser.parse_args()
-    try:
-        import dex_retargeting  # noqa: F401
-    except ImportError:
+    if importlib.util.find_spec("dex_retargeting") is None:
         sys.exit("dex-retargeting is missing: pip install -r requirements-bench.txt -c requirements.txt")
     solver_benchmark(args.seconds)
     latency_benchmark(args.latency_seconds)

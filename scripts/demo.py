@@ -69,7 +69,74 @@ def stage_sim() -> str:
 
 
 def stage_teleop() -> str:
-    raise Missing("glove teleoperation and retargeting (issue #4)")
+    """Generated human motions -> replay node -> glove node -> hand and arm commands (real DDS)."""
+    import numpy as np
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+
+    from star_msgs_py.contract import SIDES, hand_joint_names, topic
+    from star_msgs_py.joint_codec import decode_joint_state
+    from star_msgs_py.pose_codec import encode_pose
+    from star_msgs_py.qos import qos_for, subscriber_qos
+    from star_msgs_py.runtime import SpinThread
+    from star_msgs_py.stamps import stamp_to_ns
+    from star_teleop.glove.model import GloveKinematics
+    from star_teleop.glove_node import GloveTeleopNode
+    from star_teleop.replay_node import ReplayNode
+    from star_teleop.retarget.hand_kinematics import HandKinematics
+
+    seconds = 6.0
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    probe = Node("star_demo_teleop", context=context)
+    gloves = {s: GloveKinematics(s) for s in SIDES}
+    glove_in = {s: {} for s in SIDES}           # glove stamp -> encoder angles
+    commands = {s: [] for s in SIDES}
+    arm_commands = {s: 0 for s in SIDES}
+    for s in SIDES:
+        probe.create_subscription(JointState, topic(f"glove/{s}").name, lambda m, s=s: glove_in[s].__setitem__(
+            stamp_to_ns(m.header.stamp), decode_joint_state(m, gloves[s].joint_names)), subscriber_qos("sensor"))
+        probe.create_subscription(JointState, topic(f"{s}_hand/joint_command").name,
+                                  lambda m, s=s: commands[s].append(m), subscriber_qos("command"))
+        probe.create_subscription(PoseStamped, topic(f"{s}_arm/ee_command").name,
+                                  lambda m, s=s: arm_commands.__setitem__(s, arm_commands[s] + 1),
+                                  subscriber_qos("command"))
+    ee_pubs = {s: probe.create_publisher(PoseStamped, topic(f"{s}_arm/ee_pose").name, qos_for("state"))
+               for s in SIDES}
+    probe.create_timer(1 / 30, lambda: [p.publish(encode_pose(np.array([0.4, 0.25 if s == "left" else -0.25,
+                                                                         0.9, 0, 0, 0, 1.0]), frame_id="base_link"))
+                                        for s, p in ee_pubs.items()])
+    teleop = GloveTeleopNode(context=context)
+    replay = ReplayNode(context=context, parameter_overrides=[
+        Parameter("motion", value="session"), Parameter("duration_s", value=seconds)])
+    spin = SpinThread([probe, teleop, replay], context=context).start()
+    try:
+        replay.finished.wait(seconds + 30)
+        time.sleep(0.3)
+    finally:
+        spin.stop()
+        stats = {s: teleop.stats(s) for s in SIDES}
+        for node in (replay, teleop, probe):
+            node.destroy_node()
+        context.try_shutdown()
+    parts = []
+    for s in SIDES:
+        kin, live = HandKinematics(s), [m for m in commands[s] if stamp_to_ns(m.header.stamp) in glove_in[s]]
+        if not live:
+            raise RuntimeError(f"no {s} hand command came back for a glove frame")
+        errors, thumb = [], []
+        for m in live:
+            human_p, human_r = gloves[s].fingertips(glove_in[s][stamp_to_ns(m.header.stamp)])
+            robot_p, robot_r = kin.forward(decode_joint_state(m, hand_joint_names(s)))
+            errors.append(1e3 * np.linalg.norm(robot_p - human_p, axis=1).mean())
+            thumb.append(np.degrees(np.arccos(np.clip((np.trace(robot_r[0].T @ human_r[0]) - 1) / 2, -1, 1))))
+        parts.append(f"{s}: {len(live) / seconds:.0f} Hz hand, {arm_commands[s] / seconds:.0f} Hz arm commands, "
+                     f"fingertip error {np.mean(errors):.1f} mm, thumb {np.mean(thumb):.1f} deg, "
+                     f"solve median {1e3 * np.median(stats[s].solve_times_s):.2f} ms")
+    return f"{seconds:g} s of generated motions at 60 Hz; " + "; ".join(parts)
 
 
 def stage_record() -> str:

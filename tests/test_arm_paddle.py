@@ -96,3 +96,13 @@ def test_teleop_config_loads_and_rejects_typos(tmp_path):
     bad.write_text("retarget:\n  huber_delt: 0.03\n")
     with pytest.raises(ValueError, match="huber_delt"):
         load_teleop_config(bad)
+
+
+def test_star_teleop_does_not_import_torch():
+    """A collection rig stays light: the teleop node and its core never pull in PyTorch."""
+    import subprocess
+    import sys
+
+    code = ("import sys, star_teleop.glove_node, star_teleop.replay_node, star_teleop.motions; "
+            "sys.exit(int('torch' in sys.modules))")
+    assert subprocess.run([sys.executable, "-c", code], timeout=120).returncode == 0

@@ -1,7 +1,5 @@
 """The replay node: glove, tracker and paddle streams from an MCAP file at their recorded pace,
 and a generated session; both over real DDS."""
-import time
-
 import numpy as np
 import pytest
 from mcap.writer import Writer

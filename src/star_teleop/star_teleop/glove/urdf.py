@@ -13,7 +13,6 @@ import argparse
 import math
 import sys
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin

@@ -22,8 +22,7 @@ import numpy as np
 
 from star_msgs_py.errors import ShapeError, require_finite
 
-from .dexpilot import (NUM_VECTORS, SELECTION, AutoCloseConfig, DexPilotTargets, VectorWeights,
-                       huber)
+from .dexpilot import NUM_VECTORS, SELECTION, AutoCloseConfig, DexPilotTargets, VectorWeights
 from .hand_kinematics import FINGERS, HandKinematics, levi_civita
 
 _AXES = (2, 0)    # fingertip frame columns compared: z (along the finger), x (pad normal)
