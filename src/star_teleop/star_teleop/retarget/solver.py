@@ -9,8 +9,8 @@ Per frame it minimises, over the actuated joints ``q`` within their limits,
 where ``z``/``x`` are the fingertip frame's finger axis and pad normal (robot from FK, ``*`` from
 the glove). The solver is a damped Gauss-Newton (Levenberg-Marquardt) on this small problem:
 analytic pinocchio frame Jacobians through the passive-joint coupling, Huber handled by
-iteratively reweighted least squares, box limits by an active set plus projection, warm start
-from the previous frame, and a bound on both iterations and time per frame.
+iteratively reweighted least squares, box limits by an active set plus projection, a warm start
+extrapolated from the last two frames, and a bound on both iterations and time per frame.
 """
 from __future__ import annotations
 
@@ -87,6 +87,7 @@ class Retargeter:
         self._human_axes = np.zeros((len(self._axis_finger), 3))
         self._regularizer = 2.0 * config.temporal_weight * np.eye(kinematics.num_joints)
         self.q = kinematics.neutral.copy()        # last solution (warm start)
+        self._q_before = self.q                   # the one before it
         self._filtered: np.ndarray | None = None
         self._damping = _MIN_DAMPING
         self.report = SolveReport()
@@ -94,6 +95,7 @@ class Retargeter:
     def reset(self, q: np.ndarray | None = None) -> None:
         """Forget the previous frame (warm start, projection state, filter)."""
         self.q = self.kin.neutral.copy() if q is None else np.clip(q, self.kin.lower, self.kin.upper)
+        self._q_before = self.q
         self.dexpilot.reset()
         self._filtered = None
         self._damping = _MIN_DAMPING
@@ -110,7 +112,7 @@ class Retargeter:
             self._human_axes[:] = tip_rotations.reshape(-1)[self._axis_index]
         targets, weights = self.dexpilot.update(tip_positions)
         q = self._solve(targets, weights / NUM_VECTORS, use_orientation, start)
-        self.q = q
+        self._q_before, self.q = self.q, q
         alpha = self.config.low_pass_alpha
         if alpha is None:
             return q.copy()
@@ -122,7 +124,8 @@ class Retargeter:
                start: float) -> np.ndarray:
         cfg, kin = self.config, self.kin
         q_prev = self.q
-        q = np.clip(q_prev, kin.lower, kin.upper)
+        # Start where the hand is heading: the last solution plus its last motion.
+        q = np.minimum(np.maximum(2.0 * q_prev - self._q_before, kin.lower), kin.upper)
         cost, hess, grad = self._linearize(q, q_prev, targets, vector_weights, use_orientation)
         damping = self._damping
         report = SolveReport(iterations=1, cost=cost)
