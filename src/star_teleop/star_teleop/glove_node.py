@@ -96,7 +96,7 @@ class _Side:
         self.stats = SideStats()
         self.lock = threading.Lock()            # guards the fields below and publishing
         self.last_glove_time: float | None = None   # monotonic receive time
-        self.tracker: tuple[np.ndarray, float, int] | None = None   # pose, receive time, stamp
+        self.tracker: tuple[np.ndarray, float] | None = None    # pose, monotonic receive time
         self.ee_pose: tuple[np.ndarray, float] | None = None
         self.hand_command: np.ndarray | None = None
         self.frames = _LatestFrame()
@@ -190,7 +190,7 @@ class GloveTeleopNode(Node):
                                       throttle_duration_sec=WARN_PERIOD_S)
             return
         with state.lock:
-            state.tracker = (pose, time.monotonic(), stamp_to_ns(msg.header.stamp))
+            state.tracker = (pose, time.monotonic())
 
     def _on_ee_pose(self, state: _Side, msg: PoseStamped) -> None:
         try:
@@ -231,9 +231,9 @@ class GloveTeleopNode(Node):
         future.add_done_callback(lambda f, a=action: self._recorder_answered(a, f))
 
     def _recorder_answered(self, action: str, future) -> None:
-        response = future.result()
+        response = None if future.exception() is not None else future.result()
         if response is None or not response.success:
-            why = getattr(response, "message", "no response")
+            why = response.message if response is not None else f"call failed: {future.exception()}"
             self.get_logger().error(f"paddle {action}: recorder refused: {why}")
         else:
             self.get_logger().info(f"paddle {action}: {response.message or 'ok'}")
