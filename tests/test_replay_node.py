@@ -47,7 +47,7 @@ def test_replays_an_mcap_in_order_at_its_pace(ros, tmp_path):
     paddle = ros.subscribe(topic("paddle").name, Joy, subscriber_qos(topic("paddle")))
     node = ros.add(ReplayNode(context=ros.context, parameter_overrides=[
         Parameter("mcap_path", value=str(path)), Parameter("restamp", value=False),
-        Parameter("delay_s", value=0.5)]))
+        Parameter("delay_s", value=2.0)]))
     assert node.finished.wait(20)
     assert node.published == {"glove/left": 0, "glove/right": 30, "tracker/left": 0,
                               "tracker/right": 30, "paddle": 30}
@@ -67,7 +67,7 @@ def test_generated_session_drives_every_stream(ros):
                                 ("paddle", Joy))}
     node = ros.add(ReplayNode(context=ros.context, parameter_overrides=[
         Parameter("motion", value="session"), Parameter("duration_s", value=1.0),
-        Parameter("rate_hz", value=30.0), Parameter("delay_s", value=0.5)]))
+        Parameter("rate_hz", value=30.0), Parameter("delay_s", value=2.0)]))
     assert node.finished.wait(20)
     for key, inbox in inboxes.items():
         inbox.wait_for(3, timeout=10)
