@@ -27,6 +27,10 @@ setup(
             "star-glove = star_teleop.glove_node:main",
             "record = star_teleop.record_node:main",
             "star-record = star_teleop.record_node:main",
+            "recover = star_teleop.recording.recover:main",
+            "star-recover = star_teleop.recording.recover:main",
+            "export = star_teleop.dataset.export:main",
+            "star-export = star_teleop.dataset.export:main",
         ],
     },
 )

@@ -1,0 +1,78 @@
+"""The recorder's own MCAP metadata records: what the episode was, and what was lost.
+
+* ``star_episode``: task, instruction, operator, outcome (``recording`` while the file is
+  open, then ``success`` / ``failed`` / ``recovered``), why it ended, start and stop times.
+* ``star_recorder``: per topic, a JSON object of counters (received, written, dropped in the
+  recorder's queue, dropped by a write error, DDS sequence gaps).
+
+A file may hold a record name more than once (the first written at episode start, so a crash
+keeps it); the last one is authoritative, as for rosbag2's own ``rosbag2`` record.
+"""
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Mapping
+from dataclasses import asdict, dataclass
+
+EPISODE_RECORD = "star_episode"
+STATS_RECORD = "star_recorder"
+
+OUTCOME_RECORDING = "recording"
+OUTCOME_SUCCESS = "success"
+OUTCOME_FAILED = "failed"
+OUTCOME_RECOVERED = "recovered"
+
+
+@dataclass(frozen=True)
+class EpisodeInfo:
+    """Who recorded what: set from the node's parameters and /star/instruction."""
+
+    task: str = ""
+    instruction: str = ""
+    operator: str = ""
+
+
+@dataclass
+class TopicCounters:
+    """Messages of one topic during one episode, by fate."""
+
+    received: int = 0             # delivered by DDS to the recorder while recording
+    written: int = 0              # in the file
+    dropped_queue_full: int = 0   # the writer thread fell behind and the bounded queue was full
+    dropped_write_error: int = 0  # still queued when a write error ended the episode
+    dds_gaps: int = 0             # publisher sequence numbers that never arrived (one publisher)
+
+    @property
+    def dropped(self) -> int:
+        return self.dropped_queue_full + self.dropped_write_error + self.dds_gaps
+
+
+def episode_record(name: str, info: EpisodeInfo, outcome: str, *, reason: str = "",
+                   start_ns: int, stop_ns: int | None = None) -> dict[str, str]:
+    """The ``star_episode`` record's key/value map."""
+    return {"episode": name, "task": info.task, "instruction": info.instruction,
+            "operator": info.operator, "outcome": outcome, "reason": reason,
+            "start_time_ns": str(int(start_ns)),
+            "stop_time_ns": "" if stop_ns is None else str(int(stop_ns))}
+
+
+def stats_record(counters: Mapping[str, TopicCounters]) -> dict[str, str]:
+    """The ``star_recorder`` record: ``{topic: json counters}`` plus the total dropped."""
+    record = {topic: json.dumps(asdict(c), sort_keys=True) for topic, c in counters.items()}
+    record["total_dropped"] = str(sum(c.dropped for c in counters.values()))
+    return record
+
+
+def parse_stats_record(record: Mapping[str, str]) -> dict[str, TopicCounters]:
+    """Counters per topic from a ``star_recorder`` record."""
+    return {topic: TopicCounters(**json.loads(value)) for topic, value in record.items()
+            if topic != "total_dropped"}
+
+
+def last_record(records: Iterable[tuple[str, Mapping[str, str]]], name: str) -> dict[str, str] | None:
+    """The last metadata record called ``name`` among ``(name, data)`` pairs, or None."""
+    found = None
+    for record_name, data in records:
+        if record_name == name:
+            found = dict(data)
+    return found
