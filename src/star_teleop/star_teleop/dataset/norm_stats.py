@@ -1,0 +1,97 @@
+"""Normalization statistics of a dataset's state, action and relative action chunks.
+
+Per dim: mean, std, min, max (exact, over every frame) and the 1st/99th percentiles (exact
+up to ``RESERVOIR_ROWS`` rows, else estimated from a seeded uniform sample of that many rows).
+``relative_action`` is what a policy predicts: ``vectors.to_relative(action[t:t+H], state[t])``
+for every frame t and the H = 50 steps that exist after it.
+"""
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+
+from star_msgs_py.contract import ACTION_HORIZON, STATE_DIM
+from star_msgs_py.vectors import to_relative
+
+RESERVOIR_ROWS = 200_000
+NORM_STATS_FORMAT = "star-norm-stats"
+
+
+class StatsAccumulator:
+    """Running per-dim statistics of (N, D) row batches."""
+
+    def __init__(self, dim: int = STATE_DIM, *, seed: int = 0) -> None:
+        self.count = 0
+        self._sum = np.zeros(dim)
+        self._sum_sq = np.zeros(dim)
+        self._min = np.full(dim, np.inf)
+        self._max = np.full(dim, -np.inf)
+        self._sample = np.empty((0, dim), dtype=np.float32)
+        self._rng = np.random.default_rng(seed)
+
+    def add(self, rows: np.ndarray) -> None:
+        rows = np.asarray(rows, dtype=np.float64).reshape(-1, self._sum.size)
+        if not len(rows):
+            return
+        self._sum += rows.sum(0)
+        self._sum_sq += np.square(rows).sum(0)
+        self._min = np.minimum(self._min, rows.min(0))
+        self._max = np.maximum(self._max, rows.max(0))
+        room = RESERVOIR_ROWS - len(self._sample)
+        if room > 0:
+            self._sample = np.concatenate([self._sample, rows[:room].astype(np.float32)])
+        rest = rows[max(room, 0):]
+        if len(rest):  # reservoir sampling (Algorithm R), one draw per row
+            seen = self.count + max(room, 0) + np.arange(1, len(rest) + 1)
+            slots = (self._rng.random(len(rest)) * seen).astype(np.int64)
+            keep = slots < RESERVOIR_ROWS
+            self._sample[slots[keep]] = rest[keep].astype(np.float32)
+        self.count += len(rows)
+
+    def result(self) -> dict[str, list[float] | int]:
+        if self.count == 0:
+            raise ValueError("no rows to compute statistics of")
+        mean = self._sum / self.count
+        std = np.sqrt(np.maximum(self._sum_sq / self.count - mean ** 2, 0.0))
+        q01, q99 = np.quantile(self._sample.astype(np.float64), [0.01, 0.99], axis=0)
+        return {"count": int(self.count), "mean": mean.tolist(), "std": std.tolist(),
+                "min": self._min.tolist(), "max": self._max.tolist(),
+                "q01": q01.tolist(), "q99": q99.tolist()}
+
+
+def relative_action_chunks(state: np.ndarray, action: np.ndarray,
+                           horizon: int = ACTION_HORIZON) -> np.ndarray:
+    """Rows of ``to_relative(action[t:t+horizon], state[t])`` for every frame t, stacked."""
+    chunks = [to_relative(action[t:t + horizon], state[t]) for t in range(len(state))]
+    return np.concatenate(chunks) if chunks else np.empty((0, action.shape[-1]), np.float32)
+
+
+def compute_norm_stats(episodes: Iterable[tuple[np.ndarray, np.ndarray]],
+                       horizon: int = ACTION_HORIZON) -> dict:
+    """Statistics over ``(state (T, 64), action (T, 64))`` pairs, one per episode."""
+    state, action, relative = StatsAccumulator(seed=0), StatsAccumulator(seed=1), \
+        StatsAccumulator(seed=2)
+    episodes_seen = 0
+    for s, a in episodes:
+        state.add(s)
+        action.add(a)
+        relative.add(relative_action_chunks(s, a, horizon))
+        episodes_seen += 1
+    return {"format": NORM_STATS_FORMAT, "version": 1, "episodes": episodes_seen,
+            "horizon": horizon, "state": state.result(), "action": action.result(),
+            "relative_action": relative.result()}
+
+
+def write_norm_stats(path: Path, stats: dict) -> Path:
+    path.write_text(json.dumps(stats, indent=1) + "\n", encoding="utf-8")
+    return path
+
+
+def load_norm_stats(path: Path) -> dict[str, dict[str, np.ndarray]]:
+    """``{"state"|"action"|"relative_action": {"mean": (64,), ...}}`` as float32 arrays."""
+    doc = json.loads(Path(path).read_text(encoding="utf-8"))
+    return {group: {k: np.asarray(v, dtype=np.float32) for k, v in doc[group].items()
+                    if k != "count"} for group in ("state", "action", "relative_action")}

@@ -1,0 +1,118 @@
+"""Synthetic contract traffic whose content is a known function of its stamp.
+
+For the demo, the recorder benchmark and the tests: ``SyntheticRobot.message(key, t_ns)``
+builds the contract message of stream ``key`` stamped ``t_ns``, and ``expected(key, t_ns)``
+returns the values it carries, so a reader can check every decoded sample (and which sample
+a 30 Hz frame used) exactly. Images are a fixed random texture whose first pixel row encodes
+the stamp; nothing here is meant to look like a robot.
+"""
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import Twist
+from std_msgs.msg import String
+
+from star_msgs_py.contract import CAMERAS, SIDES, TAXELS_PER_HAND, TOPICS, hand_joint_names
+from star_msgs_py.image_codec import camera_info, encode_image
+from star_msgs_py.joint_codec import encode_joint_state
+from star_msgs_py.pose_codec import encode_pose
+from star_msgs_py.tactile_codec import encode_tactile
+
+NS = 1_000_000_000
+INSTRUCTION = "pick up the earbud and flip it over"
+
+
+def seconds(t_ns: int) -> float:
+    """The stamp as seconds modulo 1000, so float32 arrays keep it to ~0.1 ms."""
+    return (int(t_ns) % (1000 * NS)) / NS
+
+
+def stream_rate_hz(key: str) -> float:
+    """Publishing rate of a stream: the contract's nominal rate (30 Hz where it says 'any')."""
+    return TOPICS[key].rate_hz or 30.0
+
+
+class SyntheticRobot:
+    """Deterministic messages for every contract stream the recorder and exporter use."""
+
+    def __init__(self, *, seed: int = 0, image_scale: float = 1.0) -> None:
+        rng = np.random.default_rng(seed)
+        self.image_shapes = {name: (max(8, int(cam.height * image_scale)),
+                                    max(8, int(cam.width * image_scale)))
+                             for name, cam in CAMERAS.items()}
+        self._textures = {name: rng.integers(0, 256, (*shape, 3), dtype=np.uint8)
+                          for name, shape in self.image_shapes.items()}
+        self._taxel_positions = rng.normal(scale=0.02, size=(TAXELS_PER_HAND, 3)).astype(np.float32)
+        self._all_joints = [n for side in SIDES for n in hand_joint_names(side)] + \
+            [f"{side}_arm_joint_{i}" for side in SIDES for i in range(1, 8)]
+
+    # -- ground truth -------------------------------------------------------------------------
+    @staticmethod
+    def pose(key: str, t_ns: int) -> np.ndarray:
+        """xyz = (t, offset, 0.5) with t in seconds; a slowly turning unit quaternion."""
+        t = seconds(t_ns)
+        offset = {"left_arm/ee_pose": 0.1, "right_arm/ee_pose": 0.2,
+                  "left_arm/ee_command": 0.3, "right_arm/ee_command": 0.4}[key]
+        half = 0.05 * t
+        return np.array([t, offset, 0.5, 0.0, 0.0, np.sin(half), np.cos(half)])
+
+    @staticmethod
+    def hand(side: str, t_ns: int, *, commanded: bool) -> np.ndarray:
+        t = seconds(t_ns)
+        return 0.1 * np.arange(1, 11) + 0.01 * t + (0.5 if commanded else 0.0) + \
+            (0.0 if side == "left" else 1.0)
+
+    @staticmethod
+    def forces(side: str, t_ns: int) -> np.ndarray:
+        t = seconds(t_ns)
+        k = np.arange(TAXELS_PER_HAND)
+        return (np.abs(np.sin(0.05 * k + t + (0.0 if side == "left" else 1.0))) * 2.0
+                ).astype(np.float32)
+
+    def image(self, camera: str, t_ns: int) -> np.ndarray:
+        pixels = self._textures[camera].copy()
+        pixels[0, :8, 0] = np.frombuffer(int(t_ns).to_bytes(8, "little"), dtype=np.uint8)
+        return pixels
+
+    @staticmethod
+    def image_stamp(pixels: np.ndarray) -> int:
+        """The stamp written into an image's first pixels by ``image`` (survives no resize)."""
+        return int.from_bytes(bytes(np.ascontiguousarray(pixels[0, :8, 0])), "little")
+
+    # -- messages -----------------------------------------------------------------------------
+    def message(self, key: str, t_ns: int):
+        """The contract message of stream ``key`` at ``t_ns``."""
+        spec = TOPICS[key]
+        if spec.msg_type == "sensor_msgs/msg/Image":
+            camera = key.split("/")[0]
+            return encode_image(self.image(camera, t_ns), stamp_ns=t_ns,
+                                frame_id=CAMERAS[camera].frame_id)
+        if spec.msg_type == "sensor_msgs/msg/CameraInfo":
+            height, width = self.image_shapes[key.split("/")[0]]
+            return camera_info(width, height, 500.0, 500.0, width / 2, height / 2, stamp_ns=t_ns)
+        if key.endswith("_hand/tactile"):
+            side = key.split("_")[0]
+            return encode_tactile(self.forces(side, t_ns), self._taxel_positions, stamp_ns=t_ns,
+                                  frame_id=f"{side}_hand_base")
+        if key == "joint_states":
+            positions = np.concatenate([self.hand(s, t_ns, commanded=False) for s in SIDES]
+                                       + [np.full(14, seconds(t_ns))])
+            return encode_joint_state(self._all_joints, positions, np.zeros(len(positions)),
+                                      stamp_ns=t_ns)
+        if key.endswith("_hand/joint_command"):
+            side = key.split("_")[0]
+            return encode_joint_state(hand_joint_names(side),
+                                      self.hand(side, t_ns, commanded=True), stamp_ns=t_ns)
+        if spec.msg_type == "geometry_msgs/msg/PoseStamped":
+            return encode_pose(self.pose(key, t_ns) if key in _POSE_KEYS else
+                               np.array([0, 0, 0, 0, 0, 0, 1.0]), stamp_ns=t_ns,
+                               frame_id="base_link")
+        if spec.msg_type == "std_msgs/msg/String":
+            return String(data=INSTRUCTION)
+        if spec.msg_type == "geometry_msgs/msg/Twist":
+            return Twist()
+        raise KeyError(f"no synthetic message for {key!r} ({spec.msg_type})")
+
+
+_POSE_KEYS = ("left_arm/ee_pose", "right_arm/ee_pose", "left_arm/ee_command",
+              "right_arm/ee_command")
