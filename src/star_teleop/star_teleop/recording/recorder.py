@@ -15,7 +15,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -127,6 +127,14 @@ class EpisodeRecorder:
         with self._cond:
             ep = self._episode
             return ep.name if ep is not None and not ep.stopping else None
+
+    def progress(self) -> dict[str, TopicCounters] | None:
+        """A snapshot of the running episode's counters per topic, or None when idle."""
+        with self._cond:
+            ep = self._episode
+            if ep is None:
+                return None
+            return {t.name: replace(c) for t, c in zip(self.topics, ep.counters)}
 
     def set_topic_graph(self, topic_index: int, offered_qos: Sequence[Mapping],
                         publisher_count: int) -> None:

@@ -29,7 +29,7 @@ from mcap.opcode import Opcode
 from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkIndex, DataEnd,
                           Footer, Message, MessageIndex, Metadata, MetadataIndex, Schema,
                           Statistics, SummaryOffset)
-from mcap.stream_reader import breakup_chunk
+from mcap.stream_reader import get_chunk_data_stream
 
 from . import rosbag2_format as rb
 from .episode_metadata import (EPISODE_RECORD, OUTCOME_RECOVERED, STATS_RECORD, TopicCounters,
@@ -55,6 +55,7 @@ class _Unit:
     schemas: list[Schema] = field(default_factory=list)
     channels: list[Channel] = field(default_factory=list)
     message_times: dict[int, list[int]] = field(default_factory=dict)  # channel -> [count, min, max]
+    message_index: dict[int, list[tuple[int, int]]] = field(default_factory=dict)  # chunk's own
     metadata: tuple[str, dict[str, str], MetadataIndex] | None = None
     attachment_index: AttachmentIndex | None = None
 
@@ -158,13 +159,21 @@ def _parse_unit(opcode: int, body: bytes, offset: int, end: int,
     if opcode == Opcode.CHUNK:
         chunk = Chunk.read(stream)
         unit = _Unit(end=end)
-        for record in breakup_chunk(chunk, validate_crc=True):
-            if isinstance(record, Schema):
-                unit.schemas.append(record)
-            elif isinstance(record, Channel):
-                unit.channels.append(record)
-            elif isinstance(record, Message):
-                _count(unit, record.channel_id, record.log_time)
+        records, size = get_chunk_data_stream(chunk, validate_crc=True)
+        while records.count < size:
+            position = records.count
+            inner_opcode, inner_length = records.read1(), records.read8()
+            if inner_opcode == Opcode.SCHEMA:
+                unit.schemas.append(Schema.read(records))
+            elif inner_opcode == Opcode.CHANNEL:
+                unit.channels.append(Channel.read(records))
+            elif inner_opcode == Opcode.MESSAGE:
+                message = Message.read(records, inner_length)
+                _count(unit, message.channel_id, message.log_time)
+                unit.message_index.setdefault(message.channel_id, []).append(
+                    (message.log_time, position))
+            else:
+                records.read(inner_length)
         unit.expected_index_channels = frozenset(unit.message_times)
         unit.chunk_index = ChunkIndex(
             message_start_time=chunk.message_start_time, message_end_time=chunk.message_end_time,
@@ -200,6 +209,24 @@ def _parse_unit(opcode: int, body: bytes, offset: int, end: int,
             log_time=record.log_time, data_size=len(record.data), name=record.name,
             media_type=record.media_type))
     return _Unit(end=end)  # records the summary does not index (e.g. unknown opcodes)
+
+
+def _indexes_complete(unit: _Unit) -> bool:
+    return set(unit.chunk_index.message_index_offsets) == unit.expected_index_channels
+
+
+def _rebuild_message_indexes(unit: _Unit, start: int) -> bytes:
+    """MessageIndex records for a chunk whose own were torn, to be written at ``start`` (right
+    after the chunk); updates the unit's chunk index to point at them."""
+    builder = RecordBuilder()
+    offsets = {}
+    for channel_id, entries in unit.message_index.items():
+        offsets[channel_id] = start + builder.count
+        MessageIndex(channel_id=channel_id, records=entries).write(builder)
+    data = builder.end()
+    unit.chunk_index.message_index_offsets = offsets
+    unit.chunk_index.message_index_length = len(data)
+    return data
 
 
 def _count(unit: _Unit, channel_id: int, log_time: int) -> None:
@@ -239,8 +266,9 @@ def _contents(units: Sequence[_Unit]) -> _Contents:
             contents.end = last if contents.end is None else max(contents.end, last)
         if unit.chunk_index is not None:
             index = unit.chunk_index
-            if set(index.message_index_offsets) != unit.expected_index_channels:
-                # Torn message indexes: readers then scan the chunk itself.
+            if not _indexes_complete(unit):
+                # A chunk in the middle whose indexes are torn (not written by this recorder):
+                # MCAP readers that use the summary then scan the chunk itself.
                 index = ChunkIndex(**{**index.__dict__, "message_index_offsets": {},
                                       "message_index_length": 0})
             contents.chunk_indexes.append(index)
@@ -298,8 +326,9 @@ def _summary_bytes(contents: _Contents, metadata_indexes: list[MetadataIndex],
 
 
 def _write_tail(path: Path, cut: int, contents: _Contents,
-                records: Sequence[tuple[str, Mapping[str, str]]]) -> None:
+                records: Sequence[tuple[str, Mapping[str, str]]], prefix: bytes = b"") -> None:
     data = RecordBuilder()
+    data.write(prefix)
     metadata_indexes = [index for _, _, index in contents.metadata]
     for name, values in records:
         start = data.count
@@ -339,19 +368,24 @@ def seal(path: str | Path, records_for: RecordsFor = lambda kept: (), *,
     units = list(found.units)
     dropped = 0
     while True:
+        prefix = b""
+        last_chunk = max((k for k, u in enumerate(units) if u.chunk_index is not None),
+                         default=None)
+        if last_chunk is not None and not _indexes_complete(units[last_chunk]):
+            # Torn right after the last chunk: write its message indexes afresh.
+            units = units[:last_chunk + 1]
+            prefix = _rebuild_message_indexes(units[-1], units[-1].end)
+        cut = units[-1].end if units else found.header_end
         contents = _contents(units)
         kept = {contents.channels[cid].topic: n for cid, n in contents.counts.items()
                 if cid in contents.channels}
-        cut = units[-1].end if units else found.header_end
         metadata = rosbag2_metadata(contents, path.name)
         records = [*records_for(kept),
                    (rb.ROSBAG2_METADATA_NAME, rb.rosbag2_metadata_record(metadata))]
         try:
-            _write_tail(path, cut, contents, records)
+            _write_tail(path, cut, contents, records, prefix)
             break
         except OSError as exc:
-            last_chunk = max((k for k, u in enumerate(units) if u.chunk_index is not None),
-                             default=None)
             if exc.errno not in _ROOM_ERRORS or last_chunk is None:
                 raise
             units = units[:last_chunk]

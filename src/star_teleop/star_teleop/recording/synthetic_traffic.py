@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import numpy as np
 from geometry_msgs.msg import Twist
+from sensor_msgs.msg import Joy
 from std_msgs.msg import String
 
 from star_msgs_py.contract import CAMERAS, SIDES, TAXELS_PER_HAND, TOPICS, hand_joint_names
 from star_msgs_py.image_codec import camera_info, encode_image
 from star_msgs_py.joint_codec import encode_joint_state
 from star_msgs_py.pose_codec import encode_pose
+from star_msgs_py.stamps import ns_to_stamp
 from star_msgs_py.tactile_codec import encode_tactile
 
 NS = 1_000_000_000
@@ -103,6 +105,14 @@ class SyntheticRobot:
             side = key.split("_")[0]
             return encode_joint_state(hand_joint_names(side),
                                       self.hand(side, t_ns, commanded=True), stamp_ns=t_ns)
+        if key.startswith("glove/"):
+            side = key.split("/")[1]
+            names = [f"{side}_glove_encoder_{i}" for i in range(20)]
+            return encode_joint_state(names, np.full(20, seconds(t_ns)), stamp_ns=t_ns)
+        if spec.msg_type == "sensor_msgs/msg/Joy":
+            msg = Joy(axes=[0.0, 0.0], buttons=[0, 0, 0])
+            msg.header.stamp = ns_to_stamp(t_ns)
+            return msg
         if spec.msg_type == "geometry_msgs/msg/PoseStamped":
             return encode_pose(self.pose(key, t_ns) if key in _POSE_KEYS else
                                np.array([0, 0, 0, 0, 0, 0, 1.0]), stamp_ns=t_ns,
