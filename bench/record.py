@@ -42,48 +42,6 @@ def machine_busy() -> tuple[float, float]:
     return sum(values) - idle, sum(values)
 
 
-class Publisher:
-    """Publishes every recorded stream at its contract rate, counting what it sent."""
-
-    def __init__(self, node, keys) -> None:
-        from star_msgs_py.contract import TOPICS, message_class
-        from star_msgs_py.qos import qos_for
-        from star_teleop.recording.synthetic_traffic import SyntheticRobot, stream_rate_hz
-
-        robot = SyntheticRobot(seed=0, image_scale=1.0)
-        now = time.time_ns()
-        self.streams = []
-        for key in keys:
-            spec = TOPICS[key]
-            pub = node.create_publisher(message_class(spec.msg_type), spec.name, qos_for(spec))
-            self.streams.append([key, pub, robot.message(key, now), 1.0 / stream_rate_hz(key)])
-        self.sent = {key: 0 for key in keys}
-        self.payload_bytes = 0
-
-    def run(self, duration_s: float) -> None:
-        from star_msgs_py.stamps import ns_to_stamp
-
-        start = time.monotonic()
-        due = [start] * len(self.streams)
-        while True:
-            k = min(range(len(due)), key=due.__getitem__)
-            now = time.monotonic()
-            if due[k] - start >= duration_s:
-                return
-            if due[k] > now:
-                time.sleep(due[k] - now)
-            key, pub, msg, period = self.streams[k]
-            if hasattr(msg, "header"):
-                msg.header.stamp = ns_to_stamp(time.time_ns())
-            if key == "instruction" and self.sent[key]:
-                due[k] = float("inf")  # latched: once
-                continue
-            pub.publish(msg)
-            self.sent[key] += 1
-            self.payload_bytes += len(getattr(msg, "data", b"")) if key.endswith("/image") else 0
-            due[k] += period
-
-
 def trigger(node, name: str):
     from std_srvs.srv import Trigger
 
@@ -179,6 +137,7 @@ def main() -> None:
     from star_teleop.recording.episode_writer import RecordedTopic
     from star_teleop.recording.message_definitions import message_definition
     from star_teleop.recording.settings import RecorderSettings
+    from star_teleop.recording.synthetic_traffic import ContractTrafficPublisher, SyntheticRobot
 
     keys = RecorderSettings.from_file().topics
     work = Path(tempfile.mkdtemp(prefix="star-bench-record-", dir=os.environ.get("STAR_BENCH_DIR")))
@@ -192,12 +151,8 @@ def main() -> None:
     node = Node("bench_record_publisher", context=context)
     spin = SpinThread([node], context=context).start()
     try:
-        publisher = Publisher(node, keys)
-        deadline = time.monotonic() + 60
-        while any(s[1].get_subscription_count() < 1 for s in publisher.streams):
-            if time.monotonic() > deadline:
-                raise RuntimeError("the recorder did not subscribe within 60 s")
-            time.sleep(0.05)
+        publisher = ContractTrafficPublisher(node, keys, SyntheticRobot(seed=0, image_scale=1.0))
+        publisher.wait_for_subscribers(60.0)
         started = trigger(node, SERVICES["recorder/start"].name)
         if not started.success:
             raise RuntimeError(started.message)
@@ -252,7 +207,7 @@ def main() -> None:
     busy = (busy1[0] - busy0[0]) / max(1, busy1[1] - busy0[1])
     print_table("recorder throughput and load", ["metric", "value"], [
         ["episode wall time (s)", wall],
-        ["camera payload published (MB/s)", publisher.payload_bytes / MB / wall],
+        ["camera payload published (MB/s)", publisher.camera_bytes / MB / wall],
         ["file written (MB/s)", file_mb / wall],
         ["messages published / delivered / written",
          f"{sum(publisher.sent.values())} / {sum(c.received for c in stats.values())} / "

@@ -73,7 +73,67 @@ def stage_teleop() -> str:
 
 
 def stage_record() -> str:
-    raise Missing("MCAP recorder and 30 Hz dataset export (issue #5)")
+    """Record 2 s of synthetic contract traffic through DDS with the real recorder node, export
+    it to the 30 Hz HDF5 dataset, and say what the dataset holds."""
+    import shutil
+
+    import h5py
+    import rclpy
+    from rclpy.node import Node
+    from std_srvs.srv import Trigger
+
+    from star_msgs_py.contract import SERVICES
+    from star_msgs_py.runtime import SpinThread
+    from star_teleop.dataset.export import export_episode, write_dataset_index
+    from star_teleop.dataset.settings import ExportSettings
+    from star_teleop.record_node import RecorderNode
+    from star_teleop.recording.synthetic_traffic import ContractTrafficPublisher, SyntheticRobot
+
+    root = OUT / "recording"
+    shutil.rmtree(root, ignore_errors=True)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    recorder = RecorderNode(context=context, parameter_overrides=[
+        rclpy.parameter.Parameter("output_dir", value=str(root / "episodes")),
+        rclpy.parameter.Parameter("task", value="demo"),
+        rclpy.parameter.Parameter("min_free_space_mb", value=0.0)])
+    node = Node("star_demo_traffic", context=context)
+    traffic = ContractTrafficPublisher(node, recorder.settings.topics,
+                                       SyntheticRobot(image_scale=0.5))
+    spin = SpinThread([recorder, node], context=context).start()
+
+    def call(key: str):
+        client = node.create_client(Trigger, SERVICES[key].name)
+        client.wait_for_service(timeout_sec=10.0)
+        future = client.call_async(Trigger.Request())
+        while not future.done():
+            time.sleep(0.01)
+        return future.result()
+    try:
+        traffic.wait_for_subscribers(20.0)
+        traffic.run(0.2)  # the latched instruction (and some traffic) before the episode
+        started = call("recorder/start")
+        if not started.success:
+            raise RuntimeError(started.message)
+        traffic.run(2.0)  # every stream at its contract rate
+        stopped = call("recorder/stop")
+        if not stopped.success:
+            raise RuntimeError(stopped.message)
+    finally:
+        spin.stop()
+        recorder.destroy_node()
+        node.destroy_node()
+        context.try_shutdown()
+    settings = ExportSettings.from_file()
+    exported = export_episode(started.message, root / "dataset", settings, progress=False)
+    write_dataset_index(root / "dataset", settings)
+    with h5py.File(exported.path) as h5:
+        shapes = []
+        h5.visititems(lambda name, obj: shapes.append(f"{name} {obj.shape}")
+                      if isinstance(obj, h5py.Dataset) and not name.startswith("source") else None)
+        instruction = h5["instruction"].asstr()[0]
+    return (f"{stopped.message.split(' -> ')[0]}; exported {exported.frames} frames at 30 Hz to "
+            f"{exported.path} ({'; '.join(shapes)}; instruction {instruction!r})")
 
 
 def stage_policy() -> str:

@@ -8,6 +8,8 @@ the stamp; nothing here is meant to look like a robot.
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from geometry_msgs.msg import Twist
 from sensor_msgs.msg import Joy
@@ -126,3 +128,47 @@ class SyntheticRobot:
 
 _POSE_KEYS = ("left_arm/ee_pose", "right_arm/ee_pose", "left_arm/ee_command",
               "right_arm/ee_command")
+
+
+class ContractTrafficPublisher:
+    """Publishes ``robot``'s messages of ``keys`` on ``node`` at each stream's contract rate,
+    stamped with the wall clock, counting what it sent (the instruction once: it is latched)."""
+
+    def __init__(self, node, keys, robot: SyntheticRobot) -> None:
+        from star_msgs_py.contract import message_class
+        from star_msgs_py.qos import qos_for
+
+        now = time.time_ns()
+        self.streams = []
+        for key in keys:
+            spec = TOPICS[key]
+            pub = node.create_publisher(message_class(spec.msg_type), spec.name, qos_for(spec))
+            self.streams.append((key, pub, robot.message(key, now), 1.0 / stream_rate_hz(key)))
+        self.sent = {key: 0 for key in keys}
+        self.camera_bytes = 0
+
+    def wait_for_subscribers(self, timeout_s: float = 60.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        while any(pub.get_subscription_count() < 1 for _, pub, _, _ in self.streams):
+            if time.monotonic() > deadline:
+                raise TimeoutError("no subscriber on some stream within the timeout")
+            time.sleep(0.05)
+
+    def run(self, duration_s: float) -> None:
+        start = time.monotonic()
+        due = [start] * len(self.streams)
+        while True:
+            k = min(range(len(due)), key=due.__getitem__)
+            if due[k] - start >= duration_s:
+                return
+            wait = due[k] - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            key, pub, msg, period = self.streams[k]
+            if hasattr(msg, "header"):
+                msg.header.stamp = ns_to_stamp(time.time_ns())
+            pub.publish(msg)
+            self.sent[key] += 1
+            if key.endswith("/image"):
+                self.camera_bytes += len(msg.data)
+            due[k] = float("inf") if TOPICS[key].qos == "latched" else due[k] + period
