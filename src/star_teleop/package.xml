@@ -19,7 +19,6 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-h5py</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
