@@ -87,10 +87,13 @@ class SpinThread:
 
 
 def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
-              argv: Sequence[str] | None = None, *, num_threads: int = 4) -> int:
+              argv: Sequence[str] | None = None, *, num_threads: int = 4,
+              make_executor: Callable[[], object] | None = None) -> int:
     """Run a console-script node: ``--help`` prints usage; ROS arguments follow ``--ros-args``.
 
     ``make_nodes`` is called after ``rclpy.init`` and returns the nodes to spin until Ctrl-C.
+    ``make_executor`` (called after ``rclpy.init``) replaces the default multi-threaded
+    executor, e.g. with a single-threaded one for high message rates.
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
@@ -105,7 +108,7 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
     force_localhost_discovery()
     rclpy.init(args=["--ros-args", *ros_args[1:]] if ros_args else None)
     nodes = []
-    executor = MultiThreadedExecutor(num_threads=num_threads)
+    executor = make_executor() if make_executor else MultiThreadedExecutor(num_threads=num_threads)
     try:
         nodes = list(make_nodes())
         for node in nodes:
