@@ -27,8 +27,11 @@ def stream_stamps(key: str, duration_s: float, *, start_ns: int = START_NS,
 
 
 def write_episode(directory: Path, robot: SyntheticRobot, stamps: Mapping[str, Sequence[int]],
-                  *, latency_ns: int = 2_000_000, name: str = "synthetic") -> Path:
-    """An episode directory with ``<name>_0.mcap`` holding ``robot``'s messages at ``stamps``."""
+                  *, latency_ns: int = 2_000_000, name: str = "synthetic",
+                  replace: Mapping[tuple[str, int], object] | None = None) -> Path:
+    """An episode directory with ``<name>_0.mcap`` holding ``robot``'s messages at ``stamps``
+    (``replace[(key, stamp)]``, when given, is written instead of the robot's message)."""
+    replace = replace or {}
     directory = Path(directory) / name
     directory.mkdir(parents=True)
     writer = EpisodeWriter(directory / bag_file_name(name), compression="lz4")
@@ -37,7 +40,8 @@ def write_episode(directory: Path, robot: SyntheticRobot, stamps: Mapping[str, S
                 for key in stamps}
     events = sorted((t, key) for key, ts in stamps.items() for t in ts)
     for t, key in events:
-        writer.write(channels[key], t + latency_ns, t, serialize_message(robot.message(key, t)))
+        msg = replace.get((key, t)) or robot.message(key, t)
+        writer.write(channels[key], t + latency_ns, t, serialize_message(msg))
     writer.close([(EPISODE_RECORD, episode_record(
         name, EpisodeInfo("flip", robot.message("instruction", 0).data, "tester"),
         OUTCOME_SUCCESS, start_ns=events[0][0], stop_ns=events[-1][0]))])

@@ -153,6 +153,16 @@ def test_a_gap_beyond_max_age_fails_the_export_and_leaves_no_file(tmp_path, robo
     assert not list((tmp_path / "dataset").rglob("*.h5*"))
 
 
+def test_a_nan_in_a_used_sample_fails_the_export_naming_it(tmp_path, robot, settings):
+    stamps = full_episode_stamps(1.0)
+    bad_stamp = stamps["left_arm/ee_pose"][10]
+    bad = robot.message("left_arm/ee_pose", bad_stamp)
+    bad.pose.position.x = float("nan")
+    mcap = write_episode(tmp_path, robot, stamps, replace={("left_arm/ee_pose", bad_stamp): bad})
+    with pytest.raises(ExportError, match=rf"left_arm/ee_pose message stamped {bad_stamp} ns .*NaN"):
+        export_episode(mcap, tmp_path / "dataset", settings, progress=False)
+
+
 def test_an_episode_without_instruction_fails_loudly(tmp_path, robot, settings):
     stamps = full_episode_stamps(1.0)
     del stamps["instruction"]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
@@ -188,7 +189,10 @@ class RecorderNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return node_main("star_teleop record", DESCRIPTION, lambda: [RecorderNode()], argv)
+    # Single-threaded: at full sensor load (~800 messages/s) the multi-threaded executor's
+    # per-callback thread hand-off alone saturates a core; the callbacks here are tiny.
+    return node_main("star_teleop record", DESCRIPTION, lambda: [RecorderNode()], argv,
+                     make_executor=SingleThreadedExecutor)
 
 
 if __name__ == "__main__":

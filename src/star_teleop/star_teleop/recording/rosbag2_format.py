@@ -76,13 +76,13 @@ class TopicSummary:
 
 
 def bag_metadata(*, file_name: str, topics: Sequence[TopicSummary], start_ns: int | None,
-                 end_ns: int | None, compression: str = "") -> dict:
+                 end_ns: int | None) -> dict:
     """rosbag2's BagMetadata (version 9) for a one-file bag, as a YAML-ready dict.
 
     ``start_ns``/``end_ns`` are the first and last log times (None when the bag is empty).
-    Chunk compression is MCAP-internal, so rosbag2's own ``compression_format`` stays empty.
+    MCAP chunk compression is internal to the file, so rosbag2's own ``compression_format``
+    (whole-file or per-message compression) stays empty, as rosbag2 writes it.
     """
-    del compression  # rosbag2 records only its file/message compression here, never MCAP's
     count = sum(t.message_count for t in topics)
     starting = INFINITE_NS if start_ns is None else int(start_ns)
     duration = 0 if start_ns is None or end_ns is None else int(end_ns) - int(start_ns)
