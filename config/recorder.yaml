@@ -31,6 +31,8 @@ recorder:
   chunk_size_mb: 4.0                 # a chunk is written when it reaches this size ...
   flush_period_s: 0.5                # ... or this age: at most this much is lost to a kill -9
   fsync: false                       # also fsync at every flush (power-loss safety, costs I/O)
+  chunk_crc: false                   # CRC32 per chunk (rosbag2's default is off): lets recover
+                                     # detect corrupt chunks; ~10% of a core at full camera load
   queue_max_mb: 1024.0               # bounded hand-off to the writer thread (~6 s of full load)
   subscription_depth: 100            # DDS history per topic: ~3 s of camera frames of slack
   min_free_space_mb: 1024.0          # refuse to start an episode below this much free disk

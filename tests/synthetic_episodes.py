@@ -34,7 +34,7 @@ def write_episode(directory: Path, robot: SyntheticRobot, stamps: Mapping[str, S
     replace = replace or {}
     directory = Path(directory) / name
     directory.mkdir(parents=True)
-    writer = EpisodeWriter(directory / bag_file_name(name), compression="lz4")
+    writer = EpisodeWriter(directory / bag_file_name(name), compression="lz4", chunk_crc=True)
     channels = {key: writer.add_channel(RecordedTopic(TOPICS[key].name,
                                                       message_definition(TOPICS[key].msg_type)), [])
                 for key in stamps}

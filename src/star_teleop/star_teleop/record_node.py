@@ -53,7 +53,8 @@ class RecorderNode(Node):
         base = RecorderSettings.from_file(config_file or None)
         overrides = {name: self.declare_parameter(name, getattr(base, name)).value
                      for name in ("output_dir", "episode_prefix", "compression", "chunk_size_mb",
-                                  "flush_period_s", "fsync", "queue_max_mb", "min_free_space_mb")}
+                                  "flush_period_s", "fsync", "chunk_crc", "queue_max_mb",
+                                  "min_free_space_mb")}
         self.settings = base.with_overrides(**overrides)
         self._task = self.declare_parameter("task", "")
         self._operator = self.declare_parameter("operator", "")

@@ -58,13 +58,13 @@ class EpisodeWriter:
     """Schemas, channels (with rosbag2 metadata), messages and metadata records of one bag file."""
 
     def __init__(self, path: Path, *, compression: str = "none", chunk_size: int = 4 << 20,
-                 fsync: bool = False) -> None:
+                 fsync: bool = False, chunk_crc: bool = False) -> None:
         self.path = Path(path)
         self.compression = compression
         self._fsync = fsync
         self._file = open(self.path, "xb")  # never overwrite an existing episode
         self._mcap = Writer(self._file, chunk_size=chunk_size,
-                            compression=COMPRESSION_TYPES[compression])
+                            compression=COMPRESSION_TYPES[compression], enable_crcs=chunk_crc)
         self._mcap.start(profile=rb.PROFILE, library=LIBRARY)
         self._schema_ids: dict[str, int] = {}
         self._channel_ids: dict[str, int] = {}

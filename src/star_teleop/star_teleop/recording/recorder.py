@@ -195,7 +195,8 @@ class EpisodeRecorder:
                 writer = EpisodeWriter(directory / bag_file_name(name),
                                        compression=self.settings.compression,
                                        chunk_size=int(self.settings.chunk_size_mb * MB),
-                                       fsync=self.settings.fsync)
+                                       fsync=self.settings.fsync,
+                                       chunk_crc=self.settings.chunk_crc)
                 writer.add_metadata(EPISODE_RECORD, episode_record(name, info, OUTCOME_RECORDING,
                                                                    start_ns=now_ns))
                 writer.add_rosbag2_metadata()

@@ -23,6 +23,7 @@ class RecorderSettings:
     chunk_size_mb: float = 4.0
     flush_period_s: float = 0.5
     fsync: bool = False
+    chunk_crc: bool = False
     queue_max_mb: float = 1024.0
     subscription_depth: int = 100
     min_free_space_mb: float = 1024.0
