@@ -6,6 +6,7 @@ from sensor_msgs.msg import Joy
 from std_msgs.msg import String
 
 from star_msgs_py.contract import CAMERAS, TOPICS, hand_joint_names, message_class
+from star_msgs_py.episode_codec import EpisodeStatus, decode_episode_status, encode_episode_status
 from star_msgs_py.image_codec import camera_info, decode_image, encode_image, intrinsics
 from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
 from star_msgs_py.pose_codec import decode_pose, decode_twist, encode_pose, encode_twist
@@ -63,6 +64,12 @@ def sample(key):
     if spec.msg_type == "rosgraph_msgs/msg/Clock":
         return Clock(clock=ns_to_stamp(123_456_789_012)), \
             lambda m: stamp_to_ns(m.clock) == 123_456_789_012 or pytest.fail(str(m))
+    if spec.msg_type == "diagnostic_msgs/msg/DiagnosticArray":
+        status = EpisodeStatus("multi_object_grasping", 7, tuple(f"s{i}" for i in range(8)),
+                               (False, True, False, True, True, True, True, True), False,
+                               episode_start_ns=5, stamp_ns=9)
+        return encode_episode_status(status), \
+            lambda m: decode_episode_status(m) == status or pytest.fail(str(m))
     raise AssertionError(f"no sample for {spec.msg_type}")
 
 

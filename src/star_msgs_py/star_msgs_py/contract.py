@@ -131,6 +131,9 @@ def _build_topics() -> dict[str, TopicSpec]:
     topics["paddle"] = TopicSpec("/teleop/paddle", "sensor_msgs/msg/Joy", "command", None,
                                  "engage / clutch / episode buttons")
     topics["clock"] = TopicSpec("/clock", "rosgraph_msgs/msg/Clock", "clock", None, "sim time")
+    topics["episode/status"] = TopicSpec(
+        "/star/episode_status", "diagnostic_msgs/msg/DiagnosticArray", "latched", 10.0,
+        "sim episode: task, seed, subtasks done, success (star_msgs_py.episode_codec)")
     return topics
 
 
@@ -154,8 +157,14 @@ SERVICES: dict[str, ServiceSpec] = {
                                  "stop the episode and close its file (outcome: success)"),
     "recorder/discard": ServiceSpec("/recorder/discard_episode", "std_srvs/srv/Trigger",
                                     "stop the episode and delete its file"),
+    "sim/reset": ServiceSpec("/sim/reset", "std_srvs/srv/Trigger",
+                             "reset the sim episode to the parameters 'task' and 'seed' of node "
+                             "/star_sim (set them first, e.g. ros2 param set /star_sim seed 3)"),
 }
-"""Contract services by key; the teleop paddle calls the recorder's."""
+"""Contract services by key; the teleop paddle calls the recorder's, evaluation the sim's."""
+
+SIM_NODE_NAME = "star_sim"
+"""Node name of the simulator; its parameters ``task`` and ``seed`` choose what ``sim/reset`` loads."""
 
 
 def service_class(srv_type: str) -> type:

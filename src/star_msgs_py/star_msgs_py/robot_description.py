@@ -21,6 +21,11 @@ def hand_model_path(side: str) -> Path:
     return config_path("robot", f"star_hand_{side}.xml")
 
 
+def robot_model_path() -> Path:
+    """MJCF of the whole robot (base, legs, waist, head, arms, hands, cameras), base_link free."""
+    return config_path("robot", "star_robot.xml")
+
+
 @dataclass(frozen=True)
 class JointCoupling:
     """``q[passive] = offset + ratio * q[driver]`` (an MJCF joint equality, linear part)."""
