@@ -61,3 +61,4 @@ actuator:
   force_limit: 3.0   # N m
 
 pad_thickness: 0.002   # tactile pad on the grasping face of each link
+taxel_protrusion: 0.0006   # each taxel is a sphere whose cap stands this far above the pad surface

@@ -12,11 +12,15 @@ from pathlib import Path
 from star_msgs_py.paths import config_dir
 
 from .hand import hand_mjcf
+from .robot import robot_mjcf
 
 
 def generated_files() -> dict[str, Callable[[], str]]:
     """File name (in config/robot/) -> function returning its MJCF text."""
-    return {f"star_hand_{side}.xml": (lambda side=side: hand_mjcf(side)) for side in ("left", "right")}
+    files: dict[str, Callable[[], str]] = {
+        f"star_hand_{side}.xml": (lambda side=side: hand_mjcf(side)) for side in ("left", "right")}
+    files["star_robot.xml"] = robot_mjcf
+    return files
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -18,6 +18,8 @@ from star_msgs_py.contract import HAND_ACTUATED_JOINTS, SIDES, hand_frame
 from star_msgs_py.paths import config_path
 from star_msgs_py.taxels import Region, TaxelLayout
 
+from .collision import ROBOT, VISUAL
+
 FINGERS = ("index", "middle", "ring", "little")
 _MIRROR = np.diag([1.0, -1.0, 1.0])
 
@@ -90,29 +92,43 @@ class HandBuilder:
         """The phalanx/palm solid: a box from z=0 to z=length."""
         half = np.array([size[0] / 2, size[1] / 2, length / 2])
         ET.SubElement(body, "geom", name=self.name(local), type="box", size=_fmt(half),
-                      pos=self.pos([0, 0, length / 2]), rgba="0.75 0.75 0.78 1", group="1")
+                      pos=self.pos([0, 0, length / 2]), rgba="0.75 0.75 0.78 1", group="1",
+                      **ROBOT)
 
     def pad(self, body: ET.Element, region: Region, face_x: float, z_center: float,
             width: float) -> None:
-        """A tactile pad on the link's +x face with one taxel site per taxel of ``region``."""
+        """A tactile pad on the link's +x face with one taxel per taxel of ``region``.
+
+        The pad box is only drawn. Each taxel is a sphere collision geom whose cap stands
+        ``taxel_protrusion`` above the pad surface, inside a box site carrying the touch sensor:
+        every taxel gets its own contact, so a pressed object loads the taxels under it (one
+        pad geom would give MuJoCo contact points only at the corners of the contact patch).
+        """
         pitch_row, pitch_col = region.pitch_m
         length = region.rows * pitch_row
         half = np.array([self.pad_thickness / 2, width / 2, length / 2])
+        surface_x = face_x + self.pad_thickness
         ET.SubElement(body, "geom", name=self.name(f"{region.name}_pad"), type="box",
                       size=_fmt(half), pos=self.pos([face_x + self.pad_thickness / 2, 0.0, z_center]),
-                      rgba="0.15 0.15 0.18 1", friction="1.2 0.01 0.001", group="1")
+                      rgba="0.15 0.15 0.18 1", group="1", **VISUAL)
         start = self.layout.region_slice(region.name).start
         site_half = [self.pad_thickness / 2 + 0.001, 0.45 * pitch_col, 0.45 * pitch_row]
+        radius = 0.5 * min(pitch_row, pitch_col)
+        protrusion = float(self.spec["taxel_protrusion"])
         for r in range(region.rows):
             for c in range(region.cols):
                 index = start + r * region.cols + c
                 z = z_center + ((region.rows - 1) / 2 - r) * pitch_row   # row 0 distal
                 y = ((region.cols - 1) / 2 - c) * pitch_col               # col 0 thumb side
-                site = ET.Element("site", name=self.name(f"taxel_{index:03d}"), type="box",
-                                  size=_fmt(site_half),
+                name = self.name(f"taxel_{index:03d}")
+                site = ET.Element("site", name=name, type="box", size=_fmt(site_half),
                                   pos=self.pos([face_x + self.pad_thickness / 2 + 0.0005, y, z]),
                                   rgba="0.9 0.3 0.2 0.4", group="3")
                 body.append(site)
+                ET.SubElement(body, "geom", name=f"{name}_skin", type="sphere", size=_fmt(radius),
+                              pos=self.pos([surface_x + protrusion - radius, y, z]),
+                              friction="1.2 0.01 0.001", rgba="0.2 0.2 0.25 1", group="3",
+                              **ROBOT)
                 self._taxels[index] = site
 
     def tip_site(self, body: ET.Element, finger: str, face_x: float, z: float) -> None:
