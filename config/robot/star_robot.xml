@@ -54,7 +54,6 @@
                           <geom type="box" size="0.08 0.09 0.09" pos="0.02 0 0.08" name="head_geom" rgba="0.55 0.57 0.62 1" group="1" contype="2" conaffinity="0" />
                           <camera name="head_camera" pos="0.1 0 0.08" quat="0.5 0.5 -0.5 -0.5" resolution="1280 800" sensorsize="0.00384 0.0024" focalpixel="700 700" principalpixel="0 0" />
                           <site name="head_camera_optical_frame" pos="0.1 0 0.08" quat="0.5 -0.5 0.5 -0.5" size="0.005" rgba="0.1 0.1 0.9 1" group="4" />
-                          <geom name="head_camera_housing" type="box" size="0.012 0.012 0.012" pos="0.1 0 0.08" rgba="0.1 0.1 0.12 1" group="1" contype="0" conaffinity="0" />
                         </body>
                       </body>
                     </body>
@@ -724,7 +723,6 @@
                                     <joint name="left_wrist_roll" type="hinge" axis="0 1 0" range="-1 1" armature="0.04" limited="true" />
                                     <camera name="left_wrist_camera" pos="-0.08 0 -0.03" quat="0.20097 0.677946 -0.677946 -0.20097" resolution="640 528" sensorsize="0.00192 0.001584" focalpixel="330 330" principalpixel="0 0" />
                                     <site name="left_wrist_camera_optical_frame" pos="-0.08 0 -0.03" quat="0.677946 -0.20097 0.20097 -0.677946" size="0.005" rgba="0.1 0.1 0.9 1" group="4" />
-                                    <geom name="left_wrist_camera_housing" type="box" size="0.012 0.012 0.012" pos="-0.08 0 -0.03" rgba="0.1 0.1 0.12 1" group="1" mass="0" contype="0" conaffinity="0" />
                                   </body>
                                 </body>
                               </body>
@@ -1399,7 +1397,6 @@
                                     <joint name="right_wrist_roll" type="hinge" axis="0 1 0" range="-1 1" armature="0.04" limited="true" />
                                     <camera name="right_wrist_camera" pos="-0.08 0 -0.03" quat="0.20097 0.677946 -0.677946 -0.20097" resolution="640 528" sensorsize="0.00192 0.001584" focalpixel="330 330" principalpixel="0 0" />
                                     <site name="right_wrist_camera_optical_frame" pos="-0.08 0 -0.03" quat="0.677946 -0.20097 0.20097 -0.677946" size="0.005" rgba="0.1 0.1 0.9 1" group="4" />
-                                    <geom name="right_wrist_camera_housing" type="box" size="0.012 0.012 0.012" pos="-0.08 0 -0.03" rgba="0.1 0.1 0.12 1" group="1" mass="0" contype="0" conaffinity="0" />
                                   </body>
                                 </body>
                               </body>

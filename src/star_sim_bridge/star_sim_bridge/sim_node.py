@@ -1,13 +1,204 @@
-"""``ros2 run star_sim_bridge sim`` (venv: ``star-sim``): MuJoCo simulation of the STAR robot publishing every contract topic."""
+"""``ros2 run star_sim_bridge sim`` (venv: ``star-sim``): the MuJoCo STAR robot publishing every
+contract topic the real robot publishes, and obeying the same commands.
+
+Thin shell around :class:`~star_sim_bridge.runner.SimRunner`: parameters, message conversion
+with star_msgs_py codecs and QoS, and clear throttled warnings for bad commands (the last
+valid command holds). Parameters: ``config_file`` (default config/sim.yaml) and, overriding
+it, ``task``, ``seed``, ``realtime``, ``render_width``/``render_height`` (0: native),
+``tactile_noise``; ``topics.<contract key with dots>`` renames a topic. The ``task`` and
+``seed`` parameters take effect on the next call of the reset service.
+"""
 from __future__ import annotations
 
-from star_msgs_py.runtime import not_implemented_main
+import numpy as np
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rcl_interfaces.msg import SetParametersResult
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from star_msgs_py import contract
+from star_msgs_py.contract import BASE_FRAME, CAMERAS, SIDES, SIM_NODE_NAME, hand_frame
+from star_msgs_py.episode_codec import EpisodeStatus, encode_episode_status
+from star_msgs_py.errors import ContractError
+from star_msgs_py.image_codec import camera_info, encode_image
+from star_msgs_py.joint_codec import encode_joint_state, joint_index
+from star_msgs_py.pose_codec import decode_pose, decode_twist, encode_pose
+from star_msgs_py.qos import qos_for
+from star_msgs_py.runtime import node_main
+from star_msgs_py.stamps import ns_to_stamp
+from star_msgs_py.tactile_codec import encode_tactile
+
+from .config import SimConfig
+from .rendering import Intrinsics
+from .runner import SimRunner
+from .tasks.spec import TaskSpecError
 
 DESCRIPTION = "MuJoCo simulation of the STAR robot publishing every contract topic."
+_THROTTLE_S = 2.0
+_UNREACHABLE_M = 0.005      # warn when IK ends farther than this from the target
+_UNREACHABLE_RAD = 0.05
+
+
+class SimNode(Node):
+    """ROS interface of the simulated robot."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__(SIM_NODE_NAME, **node_kwargs)
+        path = self.declare_parameter("config_file", "").value or None
+        defaults = SimConfig.load(path)
+        task = self.declare_parameter("task", defaults.task).value
+        seed = self.declare_parameter("seed", defaults.seed).value
+        realtime = self.declare_parameter("realtime", defaults.realtime).value
+        width = self.declare_parameter("render_width", defaults.render.width or 0).value
+        height = self.declare_parameter("render_height", defaults.render.height or 0).value
+        noise = self.declare_parameter("tactile_noise", defaults.tactile_noise).value
+        config = SimConfig.load(path, task=task, seed=seed, realtime=realtime,
+                                tactile_noise=noise,
+                                render={"width": width or None, "height": height or None})
+        self._pub = {}
+        for key in ("clock", "joint_states", "instruction", "episode/status",
+                    *(f"{s}_arm/ee_pose" for s in SIDES), *(f"{s}_hand/tactile" for s in SIDES),
+                    *(f"{c}/image" for c in CAMERAS), *(f"{c}/info" for c in CAMERAS)):
+            spec = contract.topic(key)
+            self._pub[key] = self.create_publisher(contract.message_class(spec.msg_type),
+                                                   self._topic_name(key), qos_for(spec))
+        for side in SIDES:
+            self._subscribe(f"{side}_arm/ee_command", lambda msg, s=side: self._on_ee_command(s, msg))
+            self._subscribe(f"{side}_hand/joint_command",
+                            lambda msg, s=side: self._on_joint_command(s, msg))
+        self._subscribe("cmd_vel", self._on_cmd_vel)
+        reset = contract.SERVICES["sim/reset"]
+        self.create_service(contract.service_class(reset.srv_type), reset.name, self._on_reset)
+        self.add_on_set_parameters_callback(self._on_parameters)
+        self.runner = SimRunner(config, self).start()
+        self.get_logger().info(
+            f"simulating task {config.task!r} seed {config.seed}, realtime={config.realtime}, "
+            f"cameras at {'native size' if not width else f'{width}x{height}'}")
+
+    def _topic_name(self, key: str) -> str:
+        return self.declare_parameter(f"topics.{key.replace('/', '.')}", contract.topic(key).name).value
+
+    def _subscribe(self, key: str, callback) -> None:
+        spec = contract.topic(key)
+        self.create_subscription(contract.message_class(spec.msg_type), self._topic_name(key),
+                                 callback, qos_for(spec))
+
+    # -- commands ------------------------------------------------------------------------------
+    def _on_ee_command(self, side: str, msg) -> None:
+        try:
+            pose = decode_pose(msg)
+        except ContractError as exc:
+            self.get_logger().warning(f"{side}_arm/ee_command rejected, last target holds: {exc}",
+                                      throttle_duration_sec=_THROTTLE_S)
+            return
+        if msg.header.frame_id not in ("", BASE_FRAME):
+            self.get_logger().warning(
+                f"{side}_arm/ee_command rejected, last target holds: frame_id "
+                f"{msg.header.frame_id!r} is not {BASE_FRAME!r}", throttle_duration_sec=_THROTTLE_S)
+            return
+        result = self.runner.command(lambda sim: sim.command_ee(side, pose))
+        if result.position_error > _UNREACHABLE_M or result.orientation_error > _UNREACHABLE_RAD:
+            self.get_logger().warning(
+                f"{side}_arm/ee_command out of reach: moving to the closest pose the arm's joint "
+                f"limits allow, {result.position_error * 1000:.1f} mm and "
+                f"{np.degrees(result.orientation_error):.1f} deg from the target",
+                throttle_duration_sec=_THROTTLE_S)
+
+    def _on_joint_command(self, side: str, msg) -> None:
+        try:
+            joint_index(msg)
+            if len(msg.position) != len(msg.name) or not msg.name:
+                raise ContractError(f"needs one position per name, got {len(msg.name)} names "
+                                    f"and {len(msg.position)} positions")
+        except ContractError as exc:
+            self.get_logger().warning(f"{side}_hand/joint_command rejected, last command holds: "
+                                      f"{exc}", throttle_duration_sec=_THROTTLE_S)
+            return
+        report = self.runner.command(
+            lambda sim: sim.command_hand(side, list(msg.name), np.asarray(msg.position)))
+        if report.unknown:
+            self.get_logger().warning(
+                f"{side}_hand/joint_command: ignored unknown joints {report.unknown} "
+                f"(expected {contract.hand_joint_names(side)})", throttle_duration_sec=_THROTTLE_S)
+        if report.clamped:
+            self.get_logger().warning(f"{side}_hand/joint_command: clamped {report.clamped} to "
+                                      f"their joint limits", throttle_duration_sec=_THROTTLE_S)
+
+    def _on_cmd_vel(self, msg) -> None:
+        try:
+            twist = decode_twist(msg)
+        except ContractError as exc:
+            self.get_logger().warning(f"cmd_vel rejected, base keeps its last command: {exc}",
+                                      throttle_duration_sec=_THROTTLE_S)
+            return
+        if self.runner.command(lambda sim: sim.command_base(twist)):
+            self.get_logger().warning("cmd_vel above the base's speed limits: limited",
+                                      throttle_duration_sec=_THROTTLE_S)
+
+    def _on_reset(self, request, response):
+        task = self.get_parameter("task").value
+        seed = self.get_parameter("seed").value
+        try:
+            self.runner.reset(task, int(seed))
+        except (TaskSpecError, ValueError) as exc:
+            response.success, response.message = False, f"reset failed, episode unchanged: {exc}"
+            return response
+        response.success, response.message = True, f"reset to task {task!r} seed {seed}"
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        for param in params:
+            if param.name == "realtime" and param.type_ == Parameter.Type.BOOL:
+                self.runner.realtime = param.value
+        return SetParametersResult(successful=True)
+
+    # -- outputs (runner.Outputs) ----------------------------------------------------------------
+    def clock(self, stamp_ns: int) -> None:
+        self._pub["clock"].publish(Clock(clock=ns_to_stamp(stamp_ns)))
+
+    def joint_states(self, stamp_ns, names, positions, velocities) -> None:
+        self._pub["joint_states"].publish(
+            encode_joint_state(names, positions, velocities, stamp_ns=stamp_ns))
+
+    def ee_poses(self, stamp_ns, poses) -> None:
+        for side, pose in poses.items():
+            self._pub[f"{side}_arm/ee_pose"].publish(
+                encode_pose(pose, stamp_ns=stamp_ns, frame_id=BASE_FRAME))
+
+    def tactile(self, stamp_ns, readings) -> None:
+        for side, (forces, positions) in readings.items():
+            self._pub[f"{side}_hand/tactile"].publish(
+                encode_tactile(forces, positions, stamp_ns=stamp_ns, frame_id=hand_frame(side)))
+
+    def camera_frames(self, stamp_ns: int, frames: dict[str, np.ndarray],
+                      intrinsics: dict[str, Intrinsics]) -> None:
+        for name, pixels in frames.items():
+            cam, k = CAMERAS[name], intrinsics[name]
+            self._pub[f"{name}/image"].publish(
+                encode_image(pixels, stamp_ns=stamp_ns, frame_id=cam.frame_id))
+            self._pub[f"{name}/info"].publish(
+                camera_info(k.width, k.height, k.fx, k.fy, k.cx, k.cy, stamp_ns=stamp_ns,
+                            frame_id=cam.frame_id))
+
+    def episode_status(self, status: EpisodeStatus) -> None:
+        self._pub["episode/status"].publish(encode_episode_status(status))
+
+    def instruction(self, text: str) -> None:
+        self._pub["instruction"].publish(String(data=text))
+
+    def warning(self, text: str) -> None:
+        self.get_logger().warning(text, throttle_duration_sec=_THROTTLE_S)
+
+    def destroy_node(self) -> None:
+        self.runner.stop()
+        super().destroy_node()
 
 
 def main(argv: list[str] | None = None) -> int:
-    return not_implemented_main("star_sim_bridge sim", DESCRIPTION, "the MuJoCo robot and sim bridge land with issue #3 (sim bridge)", argv)
+    return node_main("star_sim_bridge sim", DESCRIPTION, lambda: [SimNode()], argv)
 
 
 if __name__ == "__main__":

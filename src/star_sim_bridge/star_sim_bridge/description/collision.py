@@ -18,4 +18,4 @@ FLOOR = {"contype": str(_FLOOR_BIT), "conaffinity": "0"}
 """The ground plane: touched by objects only."""
 
 VISUAL = {"contype": "0", "conaffinity": "0"}
-"""Drawn, never collides (tactile pad skins, wheels, camera housings)."""
+"""Drawn, never collides (tactile pad skins, wheels, table legs, markers)."""

@@ -139,8 +139,6 @@ class RobotBuilder:
                       principalpixel="0 0")
         ET.SubElement(body, "site", name=camera_site(name), pos=pos, quat=_mjcf_quat(optical),
                       size="0.005", rgba="0.1 0.1 0.9 1", group="4")
-        ET.SubElement(body, "geom", name=f"{name}_housing", type="box", size="0.012 0.012 0.012",
-                      pos=pos, rgba="0.1 0.1 0.12 1", group="1", mass="0", **VISUAL)
 
     # -- the robot ----------------------------------------------------------------------------
     def base(self, world: ET.Element) -> ET.Element:

@@ -1,0 +1,206 @@
+"""The simulation loop: physics steps, sim-time decimation of every output stream, real-time
+pacing, the render pipeline and episode resets, in one thread. No ROS: outputs go to an
+:class:`Outputs` object (the node publishes them; benchmarks and tests may count them).
+
+Each stream fires on the first step at or after its next due time (multiples of its period
+in integer nanoseconds), so its average rate is exact in sim time and a stamp is never off by
+more than one physics step.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import Protocol
+
+import mujoco
+import numpy as np
+
+from star_msgs_py.contract import SIDES
+from star_msgs_py.episode_codec import EpisodeStatus
+
+from .config import STREAMS, SimConfig
+from .rendering import Intrinsics, RenderWorker
+from .simulator import Simulation
+
+_BEHIND_RESYNC_S = 0.25   # real-time mode: further behind than this, stop trying to catch up
+
+
+class Outputs(Protocol):
+    """Where the loop's readings go. Called from the loop thread, camera frames from the
+    render thread; arrays are the callee's to keep."""
+
+    def clock(self, stamp_ns: int) -> None: ...
+    def joint_states(self, stamp_ns: int, names: list[str], positions: np.ndarray,
+                     velocities: np.ndarray) -> None: ...
+    def ee_poses(self, stamp_ns: int, poses: dict[str, np.ndarray]) -> None: ...
+    def tactile(self, stamp_ns: int, readings: dict[str, tuple[np.ndarray, np.ndarray]]) -> None: ...
+    def camera_frames(self, stamp_ns: int, frames: dict[str, np.ndarray],
+                      intrinsics: dict[str, Intrinsics]) -> None: ...
+    def episode_status(self, status: EpisodeStatus) -> None: ...
+    def instruction(self, text: str) -> None: ...
+    def warning(self, text: str) -> None: ...
+
+
+class SimRunner:
+    """Runs a :class:`Simulation` in a background thread and feeds an :class:`Outputs`."""
+
+    def __init__(self, config: SimConfig, outputs: Outputs, *, render: bool = True):
+        self.config = config
+        self.outputs = outputs
+        self.realtime = config.realtime
+        self.sim = Simulation(config)
+        self.lock = threading.Lock()          # guards self.sim against command callbacks
+        self.periods = {s: int(round(1e9 / config.rates[s])) for s in STREAMS}
+        self.next_due = {s: 0 for s in STREAMS}
+        self.render = render
+        self.renderer: RenderWorker | None = None
+        self._requests: deque[tuple[Callable[[], object], threading.Event, list]] = deque()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._rtf_window: deque[tuple[float, int]] = deque(maxlen=200)
+        self._bad_qacc = 0
+        self.error: BaseException | None = None
+
+    # -- lifecycle -----------------------------------------------------------------------------
+    def start(self) -> "SimRunner":
+        self._start_renderer()
+        self.outputs.instruction(self.sim.task.instruction)
+        self.outputs.episode_status(self.sim.episode_status())
+        self._thread = threading.Thread(target=self._run, name="star-sim", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=10.0)
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
+
+    def _start_renderer(self) -> None:
+        if not self.render:
+            return
+        worker_holder: list[RenderWorker] = []
+
+        def sink(stamp_ns: int, frames: dict[str, np.ndarray]) -> None:
+            self.outputs.camera_frames(stamp_ns, frames, worker_holder[0].intrinsics)
+        worker_holder.append(RenderWorker(self.sim.model, self.config.render, sink))
+        self.renderer = worker_holder[0]
+
+    # -- requests from other threads -------------------------------------------------------------
+    def command(self, fn: Callable[[Simulation], object]):
+        """Run ``fn(sim)`` between two physics steps (from any thread) and return its result."""
+        with self.lock:
+            return fn(self.sim)
+
+    def reset(self, task: str, seed: int, timeout: float = 60.0) -> None:
+        """Load ``task`` (recompiling only if it changed) and reset it to ``seed``, in the loop
+        thread; raises what the reset raised (e.g. an unknown task: the old one stays)."""
+        def do_reset() -> None:
+            if task != self.sim.task.name:
+                self.sim.load(task)
+                if self.renderer is not None:
+                    self.renderer.close()
+                    self._start_renderer()
+            self.sim.reset(seed)
+            self.outputs.instruction(self.sim.task.instruction)
+            self.outputs.episode_status(self.sim.episode_status())
+        self._call_in_loop(do_reset, timeout)
+
+    def _call_in_loop(self, fn: Callable[[], object], timeout: float):
+        done, box = threading.Event(), []
+        if self._thread is None or not self._thread.is_alive():
+            with self.lock:
+                return fn()
+        self._requests.append((fn, done, box))
+        if not done.wait(timeout):
+            raise TimeoutError(f"the sim loop did not run the request within {timeout} s")
+        if box and isinstance(box[0], BaseException):
+            raise box[0]
+        return box[0] if box else None
+
+    # -- the loop ------------------------------------------------------------------------------
+    def _run(self) -> None:
+        self._anchor()
+        try:
+            while not self._stop.is_set():
+                while self._requests:
+                    fn, done, box = self._requests.popleft()
+                    try:
+                        with self.lock:
+                            box.append(fn())
+                    except Exception as exc:   # handed to the requesting thread
+                        box.append(exc)
+                    done.set()
+                    self._anchor()
+                self.step_once()
+                if self.realtime:
+                    self._pace()
+        except Exception as exc:
+            self.error = exc
+            self.outputs.warning(f"sim loop stopped: {type(exc).__name__}: {exc}")
+            raise
+
+    def step_once(self) -> None:
+        """One physics step and every stream that falls due with it."""
+        sim = self.sim
+        step_end = sim.time_ns + sim.dt_ns
+        due = [s for s in STREAMS if step_end >= self.next_due[s]]
+        slot = None
+        if "cameras" in due and self.renderer is not None:
+            slot = self.renderer.wait_for_slot()
+        with self.lock:
+            sim.step(sense="tactile" in due)
+            now = sim.time_ns
+            for stream in due:
+                while self.next_due[stream] <= now:
+                    self.next_due[stream] += self.periods[stream]
+            changed = "task_detection" in due and sim.detect()
+            out = {}
+            if "joint_states" in due:
+                out["joint_states"] = sim.joint_state()
+            if "ee_pose" in due:
+                out["ee_pose"] = {side: sim.ee_pose(side) for side in SIDES}
+            if "tactile" in due:
+                out["tactile"] = {side: sim.tactile(side) for side in SIDES}
+            if "episode_status" in due or changed:
+                out["episode_status"] = sim.episode_status()
+            if slot is not None:
+                self.renderer.submit(slot, sim.data, now)
+            bad = sim.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+        if bad > self._bad_qacc:
+            self._bad_qacc = bad
+            self.outputs.warning("physics became unstable and MuJoCo reset the state "
+                                 f"(bad acceleration, {bad} time(s) so far)")
+        if "clock" in due:
+            self.outputs.clock(now)
+        if "joint_states" in out:
+            self.outputs.joint_states(now, sim.joint_names, *out["joint_states"])
+        if "ee_pose" in out:
+            self.outputs.ee_poses(now, out["ee_pose"])
+        if "tactile" in out:
+            self.outputs.tactile(now, out["tactile"])
+        if "episode_status" in out:
+            self.outputs.episode_status(out["episode_status"])
+        self._rtf_window.append((time.monotonic(), now))
+
+    def _anchor(self) -> None:
+        self._wall0, self._sim0 = time.monotonic(), self.sim.time_ns
+
+    def _pace(self) -> None:
+        """Sleep while sim time is ahead of wall time; never sprint to catch up a backlog."""
+        delay = self._wall0 + (self.sim.time_ns - self._sim0) / 1e9 - time.monotonic()
+        if delay > 0.001:
+            time.sleep(delay)
+        elif delay < -_BEHIND_RESYNC_S:
+            self._anchor()
+
+    def real_time_factor(self) -> float:
+        """Sim seconds per wall second over the last ~200 steps (nan before two steps)."""
+        if len(self._rtf_window) < 2:
+            return float("nan")
+        (w0, s0), (w1, s1) = self._rtf_window[0], self._rtf_window[-1]
+        return (s1 - s0) / 1e9 / (w1 - w0) if w1 > w0 else float("nan")
