@@ -64,8 +64,68 @@ def stage_contract_over_dds() -> str:
     return f"all {len(TOPICS)} contract topics round-tripped through Fast DDS (localhost only)"
 
 
-def stage_sim() -> str:
-    raise Missing("MuJoCo robot + sim bridge (issue #3): `star-sim` exits 'not implemented yet'")
+def stage_sim(sim_seconds: float = 3.0) -> str:
+    """Run the sim node (stacked-book task, as fast as the CPU allows) for a few simulated
+    seconds while the right hand reaches toward the books; report rates, save camera frames."""
+    import cv2
+    import numpy as np
+    import rclpy
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    from star_msgs_py.contract import CAMERAS, TOPICS, message_class
+    from star_msgs_py.image_codec import decode_image
+    from star_msgs_py.pose_codec import decode_pose, encode_pose
+    from star_msgs_py.qos import qos_for, subscriber_qos
+    from star_msgs_py.runtime import SpinThread
+    from star_sim_bridge.sim_node import SimNode
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    sim = SimNode(context=context, parameter_overrides=[
+        Parameter("task", value="stacked_book_retrieval"), Parameter("realtime", value=False)])
+    probe = Node("star_demo_sim", context=context)
+    frames, poses = {}, []
+    for name in CAMERAS:
+        spec = TOPICS[f"{name}/image"]
+        probe.create_subscription(message_class(spec.msg_type), spec.name,
+                                  lambda m, n=name: frames.__setitem__(n, m), subscriber_qos(spec))
+    pose_spec = TOPICS["right_arm/ee_pose"]
+    probe.create_subscription(message_class(pose_spec.msg_type), pose_spec.name, poses.append,
+                              subscriber_qos(pose_spec))
+    command = probe.create_publisher(message_class(TOPICS["right_arm/ee_command"].msg_type),
+                                     TOPICS["right_arm/ee_command"].name,
+                                     qos_for(TOPICS["right_arm/ee_command"]))
+    spin = SpinThread([sim, probe], context=context).start()
+    try:
+        start_ns = sim.runner.sim.time_ns
+        while not poses:
+            time.sleep(0.01)
+        target = decode_pose(poses[-1])
+        target[:3] += [-0.03, 0.12, 0.02]        # toward the book row, short of it
+        command.publish(encode_pose(target, frame_id="base_link"))
+        wall = time.monotonic()
+        while sim.runner.sim.time_ns - start_ns < sim_seconds * 1e9:
+            time.sleep(0.05)
+        wall = time.monotonic() - wall
+        seconds = (sim.runner.sim.time_ns - start_ns) / 1e9
+        rates = {k: n / seconds for k, n in sim.published.items() if TOPICS[k].rate_hz}
+        reached = np.linalg.norm(decode_pose(poses[-1])[:3] - target[:3])
+    finally:
+        spin.stop()
+        sim.destroy_node()
+        probe.destroy_node()
+        context.try_shutdown()
+    saved = []
+    for name, msg in frames.items():
+        path = OUT / f"sim_{name}.png"
+        cv2.imwrite(str(path), cv2.cvtColor(decode_image(msg), cv2.COLOR_RGB2BGR))
+        saved.append(path.name)
+    slowest = min(rates, key=lambda k: rates[k] / TOPICS[k].rate_hz)
+    return (f"{seconds:.1f} sim s in {wall:.1f} wall s (RTF {seconds / wall:.2f}), "
+            f"{len(rates)} rated topics, slowest {slowest} at {rates[slowest]:.1f} Hz "
+            f"(contract {TOPICS[slowest].rate_hz:.0f}); right hand {reached * 1000:.1f} mm from "
+            f"its ee_command target; frames in {OUT}: {', '.join(sorted(saved))}")
 
 
 def stage_teleop() -> str:

@@ -10,6 +10,8 @@ it, ``task``, ``seed``, ``realtime``, ``render_width``/``render_height`` (0: nat
 """
 from __future__ import annotations
 
+from collections import Counter
+
 import numpy as np
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -72,6 +74,8 @@ class SimNode(Node):
         reset = contract.SERVICES["sim/reset"]
         self.create_service(contract.service_class(reset.srv_type), reset.name, self._on_reset)
         self.add_on_set_parameters_callback(self._on_parameters)
+        self.rejected: Counter[str] = Counter()   # commands rejected per topic (logs throttle)
+        self.published: Counter[str] = Counter()  # messages sent per contract topic key
         self.runner = SimRunner(config, self).start()
         self.get_logger().info(
             f"simulating task {config.task!r} seed {config.seed}, realtime={config.realtime}, "
@@ -90,10 +94,12 @@ class SimNode(Node):
         try:
             pose = decode_pose(msg)
         except ContractError as exc:
+            self.rejected[f"{side}_arm/ee_command"] += 1
             self.get_logger().warning(f"{side}_arm/ee_command rejected, last target holds: {exc}",
                                       throttle_duration_sec=_THROTTLE_S)
             return
         if msg.header.frame_id not in ("", BASE_FRAME):
+            self.rejected[f"{side}_arm/ee_command"] += 1
             self.get_logger().warning(
                 f"{side}_arm/ee_command rejected, last target holds: frame_id "
                 f"{msg.header.frame_id!r} is not {BASE_FRAME!r}", throttle_duration_sec=_THROTTLE_S)
@@ -113,11 +119,14 @@ class SimNode(Node):
                 raise ContractError(f"needs one position per name, got {len(msg.name)} names "
                                     f"and {len(msg.position)} positions")
         except ContractError as exc:
+            self.rejected[f"{side}_hand/joint_command"] += 1
             self.get_logger().warning(f"{side}_hand/joint_command rejected, last command holds: "
                                       f"{exc}", throttle_duration_sec=_THROTTLE_S)
             return
         report = self.runner.command(
             lambda sim: sim.command_hand(side, list(msg.name), np.asarray(msg.position)))
+        if not report.applied:
+            self.rejected[f"{side}_hand/joint_command"] += 1
         if report.unknown:
             self.get_logger().warning(
                 f"{side}_hand/joint_command: ignored unknown joints {report.unknown} "
@@ -130,6 +139,7 @@ class SimNode(Node):
         try:
             twist = decode_twist(msg)
         except ContractError as exc:
+            self.rejected["cmd_vel"] += 1
             self.get_logger().warning(f"cmd_vel rejected, base keeps its last command: {exc}",
                                       throttle_duration_sec=_THROTTLE_S)
             return
@@ -156,38 +166,38 @@ class SimNode(Node):
         return SetParametersResult(successful=True)
 
     # -- outputs (runner.Outputs) ----------------------------------------------------------------
+    def _send(self, key: str, msg) -> None:
+        self._pub[key].publish(msg)
+        self.published[key] += 1
+
     def clock(self, stamp_ns: int) -> None:
-        self._pub["clock"].publish(Clock(clock=ns_to_stamp(stamp_ns)))
+        self._send("clock", Clock(clock=ns_to_stamp(stamp_ns)))
 
     def joint_states(self, stamp_ns, names, positions, velocities) -> None:
-        self._pub["joint_states"].publish(
-            encode_joint_state(names, positions, velocities, stamp_ns=stamp_ns))
+        self._send("joint_states", encode_joint_state(names, positions, velocities, stamp_ns=stamp_ns))
 
     def ee_poses(self, stamp_ns, poses) -> None:
         for side, pose in poses.items():
-            self._pub[f"{side}_arm/ee_pose"].publish(
-                encode_pose(pose, stamp_ns=stamp_ns, frame_id=BASE_FRAME))
+            self._send(f"{side}_arm/ee_pose", encode_pose(pose, stamp_ns=stamp_ns, frame_id=BASE_FRAME))
 
     def tactile(self, stamp_ns, readings) -> None:
         for side, (forces, positions) in readings.items():
-            self._pub[f"{side}_hand/tactile"].publish(
-                encode_tactile(forces, positions, stamp_ns=stamp_ns, frame_id=hand_frame(side)))
+            self._send(f"{side}_hand/tactile", encode_tactile(
+                forces, positions, stamp_ns=stamp_ns, frame_id=hand_frame(side)))
 
     def camera_frames(self, stamp_ns: int, frames: dict[str, np.ndarray],
                       intrinsics: dict[str, Intrinsics]) -> None:
         for name, pixels in frames.items():
             cam, k = CAMERAS[name], intrinsics[name]
-            self._pub[f"{name}/image"].publish(
-                encode_image(pixels, stamp_ns=stamp_ns, frame_id=cam.frame_id))
-            self._pub[f"{name}/info"].publish(
-                camera_info(k.width, k.height, k.fx, k.fy, k.cx, k.cy, stamp_ns=stamp_ns,
-                            frame_id=cam.frame_id))
+            self._send(f"{name}/image", encode_image(pixels, stamp_ns=stamp_ns, frame_id=cam.frame_id))
+            self._send(f"{name}/info", camera_info(k.width, k.height, k.fx, k.fy, k.cx, k.cy,
+                                                   stamp_ns=stamp_ns, frame_id=cam.frame_id))
 
     def episode_status(self, status: EpisodeStatus) -> None:
-        self._pub["episode/status"].publish(encode_episode_status(status))
+        self._send("episode/status", encode_episode_status(status))
 
     def instruction(self, text: str) -> None:
-        self._pub["instruction"].publish(String(data=text))
+        self._send("instruction", String(data=text))
 
     def warning(self, text: str) -> None:
         self.get_logger().warning(text, throttle_duration_sec=_THROTTLE_S)
