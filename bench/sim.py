@@ -89,11 +89,10 @@ def bench_physics(n: int) -> None:
 
 def bench_render(repeats: int) -> None:
     sim = Simulation(SimConfig.load(task="stacked_book_retrieval", realtime=False))
+    cameras = "".join(f'<camera name="{c}" pos="0 0 1"/>' for c in CAMERAS)
     empty = mujoco.MjModel.from_xml_string(
-        f'<mujoco><visual><global offwidth="1280" offheight="800"/></visual><worldbody>'
-        f'<geom type="plane" size="5 5 0.1"/>'
-        + "".join(f'<camera name="{c}" pos="0 0 1" resolution="{s.width} {s.height}"/>' for c, s in CAMERAS.items())
-        + "</worldbody></mujoco>")
+        '<mujoco><visual><global offwidth="1280" offheight="800"/></visual><worldbody>'
+        f'<geom type="plane" size="5 5 0.1"/>{cameras}</worldbody></mujoco>')
     empty_data = mujoco.MjData(empty)
     mujoco.mj_forward(empty, empty_data)
     rows = []
@@ -197,6 +196,8 @@ def bench_node(seconds: float) -> None:
                 sim1, wall1 = node.runner.sim.time_ns, time.monotonic()
                 sent = {k: node.published[k] - sent0.get(k, 0) for k in PUBLISHED}
                 counts = counter.stop()
+                node.runner.stop()
+                time.sleep(0.3)   # queued callbacks finish before the node goes
                 spin.stop()
                 node.destroy_node()
                 sim_s = (sim1 - sim0) / 1e9

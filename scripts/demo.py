@@ -112,6 +112,8 @@ def stage_sim(sim_seconds: float = 3.0) -> str:
         rates = {k: n / seconds for k, n in sim.published.items() if TOPICS[k].rate_hz}
         reached = np.linalg.norm(decode_pose(poses[-1])[:3] - target[:3])
     finally:
+        sim.runner.stop()
+        time.sleep(0.3)           # let queued callbacks finish before the nodes go
         spin.stop()
         sim.destroy_node()
         probe.destroy_node()

@@ -87,7 +87,8 @@ def test_left_side_is_the_mirror_of_the_right(model):
         value = rng.uniform(*model.jnt_range[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT,
                                                                side_joints[0])])
         for joint in side_joints:
-            data.qpos[model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)]] = value
+            j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+            data.qpos[model.jnt_qposadr[j]] = value
     mujoco.mj_kinematics(model, data)
     for i in range(0, 268, 17):
         left = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"left_taxel_{i:03d}")

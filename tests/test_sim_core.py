@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from star_msgs_py.contract import CAMERAS, SIDES, hand_joint_names
+from star_msgs_py.contract import CAMERAS, SIDES
 from star_msgs_py.taxels import default_layout
 from star_sim_bridge.config import RenderSettings, SimConfig
 from star_sim_bridge.description.robot import camera_site
@@ -96,7 +96,8 @@ def test_pressing_an_object_onto_one_pad_loads_exactly_that_pad(scenes, side, re
     qadr, dof = sim.model.jnt_qposadr[joint], sim.model.jnt_dofadr[joint]
     for _ in range(150):   # an indenter on a linear guide: pushes along the pad normal only
         center, normal = pad_frame(sim, side, region)
-        sim.data.xfrc_applied[body, :3] = -normal * push - sim.model.body_mass[body] * sim.model.opt.gravity
+        weight = sim.model.body_mass[body] * sim.model.opt.gravity
+        sim.data.xfrc_applied[body, :3] = -normal * push - weight
         sim.step(sense=True)
         center, normal = pad_frame(sim, side, region)
         depth = (sim.data.qpos[qadr:qadr + 3] - center) @ normal
@@ -209,7 +210,8 @@ def test_camera_intrinsics_match_the_rendered_image(render):
             rot = sim.data.site_xmat[optical].reshape(3, 3)
             point = sim.data.site_xpos[optical] + rot @ np.array(where)
             sim.teleport(objects={"paper_ball": (point, (1.0, 0.0, 0.0, 0.0))})
-            geom = sim.model.body_geomadr[mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, "paper_ball")]
+            ball = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, "paper_ball")
+            geom = sim.model.body_geomadr[ball]
             u, v, count = segmentation_centroid(rig, sim, camera, geom)
             k = rig.intrinsics[camera]
             x, y, z = rot.T @ (point - sim.data.site_xpos[optical])

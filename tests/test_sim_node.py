@@ -29,23 +29,43 @@ KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                       reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
-def start_sim(ros, realtime: bool, task: str = "earbud_flipping", **params) -> SimNode:
-    overrides = [Parameter("task", value=task), Parameter("seed", value=0),
-                 Parameter("realtime", value=realtime), Parameter("render_width", value=64),
-                 Parameter("render_height", value=48)]
-    overrides += [Parameter(k, value=v) for k, v in params.items()]
-    return ros.add(SimNode(context=ros.context, parameter_overrides=overrides))
+@pytest.fixture
+def start_sim(ros):
+    """Start a sim node (small camera images) in the test's harness; at teardown its loop stops
+    first, so no callbacks are still queued when the harness destroys the nodes."""
+    nodes = []
+
+    def start(realtime: bool, task: str = "earbud_flipping") -> SimNode:
+        overrides = [Parameter("task", value=task), Parameter("seed", value=0),
+                     Parameter("realtime", value=realtime), Parameter("render_width", value=64),
+                     Parameter("render_height", value=48)]
+        nodes.append(ros.add(SimNode(context=ros.context, parameter_overrides=overrides)))
+        return nodes[-1]
+    yield start
+    for node in nodes:
+        node.runner.stop()
+    time.sleep(0.5)
+
+
+def subscribe(ros, key: str):
+    """An inbox on a contract topic; sensor and state topics keep everything that arrives."""
+    spec = TOPICS[key]
+    qos = KEEP_ALL if spec.qos in ("sensor", "state") else subscriber_qos(spec)
+    return ros.subscribe(spec.name, spec.msg_type, qos)
+
+
+def command_publisher(ros, key: str):
+    spec = TOPICS[key]
+    return ros.publisher(spec.name, spec.msg_type, qos_for(spec))
 
 
 def stamp(msg) -> int:
     return stamp_to_ns(msg.clock if hasattr(msg, "clock") else msg.header.stamp)
 
 
-def test_every_contract_topic_at_its_rate_with_monotonic_stamps(ros):
-    inboxes = {k: ros.subscribe(TOPICS[k].name, TOPICS[k].msg_type,
-                                KEEP_ALL if TOPICS[k].qos in ("sensor", "state") else subscriber_qos(TOPICS[k]))
-               for k in PUBLISHED}
-    node = start_sim(ros, realtime=True)
+def test_every_contract_topic_at_its_rate_with_monotonic_stamps(ros, start_sim):
+    inboxes = {k: subscribe(ros, k) for k in PUBLISHED}
+    node = start_sim(realtime=True)
     ros.wait_until(lambda: len(inboxes["joint_states"]) >= 250, timeout=60.0,
                    what="2.5 s of sim time on /joint_states")
     node.runner.stop()                      # freeze, then read everything that arrived
@@ -87,10 +107,10 @@ def wait_joint(ros, inbox, name, predicate, what, timeout=30.0):
         decode_joint_state(inbox.last, [name])[0]), timeout, what)
 
 
-def test_hand_joint_command_moves_actuated_and_coupled_joints(ros):
-    joints = ros.subscribe("/joint_states", JointState, KEEP_ALL)
-    command = ros.publisher("/right_hand/joint_command", JointState, qos_for(TOPICS["right_hand/joint_command"]))
-    start_sim(ros, realtime=False)
+def test_hand_joint_command_moves_actuated_and_coupled_joints(ros, start_sim):
+    joints = subscribe(ros, "joint_states")
+    command = command_publisher(ros, "right_hand/joint_command")
+    start_sim(realtime=False)
     names = hand_joint_names("right")
     targets = np.array([0.5, 0.2, 0.6, 0.1, -0.1, 0.2, 1.0, 0.9, 0.8, 0.7])
     ros.wait_for_subscribers(command)
@@ -105,10 +125,10 @@ def test_hand_joint_command_moves_actuated_and_coupled_joints(ros):
     assert abs(decode_joint_state(msg, ["left_index_mcp"])[0]) < 0.01
 
 
-def test_ee_command_moves_the_hand_to_a_reachable_target(ros):
-    poses = ros.subscribe("/left_arm/ee_pose", PoseStamped, KEEP_ALL)
-    command = ros.publisher("/left_arm/ee_command", PoseStamped, qos_for(TOPICS["left_arm/ee_command"]))
-    start_sim(ros, realtime=False)
+def test_ee_command_moves_the_hand_to_a_reachable_target(ros, start_sim):
+    poses = subscribe(ros, "left_arm/ee_pose")
+    command = command_publisher(ros, "left_arm/ee_command")
+    start_sim(realtime=False)
     poses.wait_for(1, timeout=30.0)
     target = decode_pose(poses.last)
     target[:3] += [0.05, 0.04, -0.08]
@@ -125,14 +145,14 @@ def warnings_about(log, text):
     return [m.msg for m in log.messages if m.level == Log.WARN and text in m.msg]
 
 
-def test_bad_commands_are_rejected_or_clamped_and_the_last_valid_command_holds(ros):
+def test_bad_commands_are_rejected_or_clamped_and_the_last_valid_command_holds(ros, start_sim):
     log = ros.subscribe("/rosout", Log, 100)
-    joints = ros.subscribe("/joint_states", JointState, KEEP_ALL)
-    poses = ros.subscribe("/right_arm/ee_pose", PoseStamped, KEEP_ALL)
-    hand = ros.publisher("/right_hand/joint_command", JointState, qos_for(TOPICS["right_hand/joint_command"]))
-    arm = ros.publisher("/right_arm/ee_command", PoseStamped, qos_for(TOPICS["right_arm/ee_command"]))
-    base = ros.publisher("/cmd_vel", Twist, qos_for(TOPICS["cmd_vel"]))
-    node = start_sim(ros, realtime=False)
+    joints = subscribe(ros, "joint_states")
+    poses = subscribe(ros, "right_arm/ee_pose")
+    hand = command_publisher(ros, "right_hand/joint_command")
+    arm = command_publisher(ros, "right_arm/ee_command")
+    base = command_publisher(ros, "cmd_vel")
+    node = start_sim(realtime=False)
     for pub in (hand, arm, base):
         ros.wait_for_subscribers(pub)
     poses.wait_for(1, timeout=30.0)
@@ -180,13 +200,11 @@ def test_bad_commands_are_rejected_or_clamped_and_the_last_valid_command_holds(r
     assert np.all(np.isfinite(decode_pose(poses.last)))
 
 
-def test_reset_service_loads_the_task_and_seed_parameters(ros):
-    status_inbox = ros.subscribe(TOPICS["episode/status"].name, TOPICS["episode/status"].msg_type,
-                                 subscriber_qos(TOPICS["episode/status"]))
-    instruction = ros.subscribe(TOPICS["instruction"].name, TOPICS["instruction"].msg_type,
-                                subscriber_qos(TOPICS["instruction"]))
-    images = ros.subscribe(TOPICS["head_camera/image"].name, TOPICS["head_camera/image"].msg_type, KEEP_ALL)
-    start_sim(ros, realtime=False)
+def test_reset_service_loads_the_task_and_seed_parameters(ros, start_sim):
+    status_inbox = subscribe(ros, "episode/status")
+    instruction = subscribe(ros, "instruction")
+    images = subscribe(ros, "head_camera/image")
+    start_sim(realtime=False)
     spec = contract.SERVICES["sim/reset"]
     client = ros.probe.create_client(contract.service_class(spec.srv_type), spec.name)
     params = AsyncParameterClient(ros.probe, contract.SIM_NODE_NAME)

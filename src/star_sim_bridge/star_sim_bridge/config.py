@@ -73,5 +73,6 @@ class SimConfig:
         config = dataclasses.replace(config, **overrides)
         bad = {k: v for k, v in config.rates.items() if not v > 0}
         if bad or config.timestep <= 0:
-            raise ValueError(f"sim config needs positive rates and timestep, got {bad or config.timestep}")
+            raise ValueError(f"sim config needs positive rates and timestep, got "
+                             f"{bad or config.timestep}")
         return config

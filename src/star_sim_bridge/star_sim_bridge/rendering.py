@@ -147,10 +147,6 @@ class RenderWorker:
         finally:
             self.rig.close()
 
-    @property
-    def intrinsics(self) -> dict[str, Intrinsics]:
-        return self.rig.intrinsics
-
     def wait_for_slot(self) -> int:
         """Block until a buffer is free (the render thread is at most one frame behind)."""
         return self._free.get()

@@ -21,10 +21,11 @@ from star_msgs_py.contract import SIDES
 from star_msgs_py.episode_codec import EpisodeStatus
 
 from .config import STREAMS, SimConfig
-from .rendering import Intrinsics, RenderWorker
+from .rendering import Intrinsics, RenderWorker, camera_intrinsics
 from .simulator import Simulation
 
 _BEHIND_RESYNC_S = 0.25   # real-time mode: further behind than this, stop trying to catch up
+_MAX_FAILED_STEPS = 100   # consecutive failing steps before the loop gives up
 
 
 class Outputs(Protocol):
@@ -46,7 +47,7 @@ class Outputs(Protocol):
 class SimRunner:
     """Runs a :class:`Simulation` in a background thread and feeds an :class:`Outputs`."""
 
-    def __init__(self, config: SimConfig, outputs: Outputs, *, render: bool = True):
+    def __init__(self, config: SimConfig, outputs: Outputs):
         self.config = config
         self.outputs = outputs
         self.realtime = config.realtime
@@ -54,7 +55,7 @@ class SimRunner:
         self.lock = threading.Lock()          # guards self.sim against command callbacks
         self.periods = {s: int(round(1e9 / config.rates[s])) for s in STREAMS}
         self.next_due = {s: 0 for s in STREAMS}
-        self.render = render
+        self.intrinsics = camera_intrinsics(config.render)
         self.renderer: RenderWorker | None = None
         self._requests: deque[tuple[Callable[[], object], threading.Event, list]] = deque()
         self._stop = threading.Event()
@@ -81,14 +82,9 @@ class SimRunner:
             self.renderer = None
 
     def _start_renderer(self) -> None:
-        if not self.render:
-            return
-        worker_holder: list[RenderWorker] = []
-
         def sink(stamp_ns: int, frames: dict[str, np.ndarray]) -> None:
-            self.outputs.camera_frames(stamp_ns, frames, worker_holder[0].intrinsics)
-        worker_holder.append(RenderWorker(self.sim.model, self.config.render, sink))
-        self.renderer = worker_holder[0]
+            self.outputs.camera_frames(stamp_ns, frames, self.intrinsics)
+        self.renderer = RenderWorker(self.sim.model, self.config.render, sink)
 
     # -- requests from other threads -------------------------------------------------------------
     def command(self, fn: Callable[[Simulation], object]):
@@ -125,24 +121,30 @@ class SimRunner:
     # -- the loop ------------------------------------------------------------------------------
     def _run(self) -> None:
         self._anchor()
-        try:
-            while not self._stop.is_set():
-                while self._requests:
-                    fn, done, box = self._requests.popleft()
-                    try:
-                        with self.lock:
-                            box.append(fn())
-                    except Exception as exc:   # handed to the requesting thread
-                        box.append(exc)
-                    done.set()
-                    self._anchor()
+        failed = 0
+        while not self._stop.is_set():
+            while self._requests:
+                fn, done, box = self._requests.popleft()
+                try:
+                    with self.lock:
+                        box.append(fn())
+                except Exception as exc:   # handed to the requesting thread
+                    box.append(exc)
+                done.set()
+                self._anchor()
+            try:
                 self.step_once()
-                if self.realtime:
-                    self._pace()
-        except Exception as exc:
-            self.error = exc
-            self.outputs.warning(f"sim loop stopped: {type(exc).__name__}: {exc}")
-            raise
+                failed = 0
+            except Exception as exc:       # keep serving; give up only if it never recovers
+                failed += 1
+                self.error = exc
+                self.outputs.warning(f"sim step failed ({failed} in a row): "
+                                     f"{type(exc).__name__}: {exc}")
+                if failed >= _MAX_FAILED_STEPS:
+                    self.outputs.warning("sim loop stopped after repeated failures")
+                    return
+            if self.realtime:
+                self._pace()
 
     def step_once(self) -> None:
         """One physics step and every stream that falls due with it."""

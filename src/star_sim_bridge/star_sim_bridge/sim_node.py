@@ -18,7 +18,6 @@ from rclpy.parameter import Parameter
 from rcl_interfaces.msg import SetParametersResult
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
-from std_srvs.srv import Trigger
 
 from star_msgs_py import contract
 from star_msgs_py.contract import BASE_FRAME, CAMERAS, SIDES, SIM_NODE_NAME, hand_frame

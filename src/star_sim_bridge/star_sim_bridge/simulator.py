@@ -62,8 +62,10 @@ class Simulation:
         model = mujoco.MjModel.from_xml_string(scene_mjcf(
             spec, self.dt_ns / 1e9, self.config.contact_solref, self.config.contact_solimp))
         self.task, self.model, self.data = spec, model, mujoco.MjData(model)
-        joint = lambda name: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)  # noqa: E731
-        body = lambda name: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)    # noqa: E731
+        joint, body, sensor, site = (
+            lambda name, kind=kind: mujoco.mj_name2id(model, kind, name)
+            for kind in (mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_BODY,
+                         mujoco.mjtObj.mjOBJ_SENSOR, mujoco.mjtObj.mjOBJ_SITE))
         robot = [j for j in range(model.njnt) if model.jnt_type[j] != mujoco.mjtJoint.mjJNT_FREE]
         self.joint_names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in robot]
         self._qadr = model.jnt_qposadr[robot]
@@ -91,8 +93,6 @@ class Simulation:
             home = self._home_qpos[model.jnt_qposadr[ids]]
             self.ik[side] = ArmIK(self.kinematics, side, model.jnt_range[ids, 0],
                                   model.jnt_range[ids, 1], home, self.config.ik)
-        sensor = lambda name: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, name)  # noqa: E731
-        site = lambda name: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)      # noqa: E731
         taxels = {side: [f"{side}_taxel_{i:03d}" for i in range(TAXELS_PER_HAND)] for side in SIDES}
         self._taxel_adr = {side: model.sensor_adr[[sensor(n) for n in taxels[side]]] for side in SIDES}
         self._taxel_site = {side: np.array([site(n) for n in taxels[side]]) for side in SIDES}

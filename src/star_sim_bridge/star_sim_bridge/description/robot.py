@@ -16,7 +16,7 @@ import numpy as np
 import yaml
 
 from star_msgs_py import rotations
-from star_msgs_py.contract import BASE_FRAME, CAMERAS, SIDES, hand_frame
+from star_msgs_py.contract import BASE_FRAME, CAMERAS, SIDES
 from star_msgs_py.paths import config_path
 
 from .collision import ROBOT, VISUAL
