@@ -112,10 +112,13 @@ FrameSink = Callable[[int, dict[str, np.ndarray]], None]
 
 
 class RenderWorker:
-    """A render thread with a :class:`CameraRig`; frames go to ``sink`` in submission order."""
+    """A render thread with a :class:`CameraRig`; frames go to ``sink`` in submission order.
+    A frame that fails (to render or in ``sink``) is reported to ``on_error`` and skipped."""
 
-    def __init__(self, model: mujoco.MjModel, settings: RenderSettings, sink: FrameSink):
+    def __init__(self, model: mujoco.MjModel, settings: RenderSettings, sink: FrameSink,
+                 on_error: Callable[[str], None]):
         self.sink = sink
+        self.on_error = on_error
         self._free: queue.Queue[int] = queue.Queue()
         self._jobs: queue.Queue[tuple[int, int] | None] = queue.Queue()
         self._ready = threading.Event()
@@ -141,9 +144,17 @@ class RenderWorker:
         try:
             while (job := self._jobs.get()) is not None:
                 slot, stamp_ns = job
-                frames = {name: self.rig.render(slot, name) for name in CAMERAS}
-                self._free.put(slot)
-                self.sink(stamp_ns, frames)
+                freed = False
+                try:
+                    frames = {name: self.rig.render(slot, name) for name in CAMERAS}
+                    self._free.put(slot)
+                    freed = True
+                    self.sink(stamp_ns, frames)
+                except Exception as exc:   # keep rendering; the physics waits on free slots
+                    if not freed:
+                        self._free.put(slot)
+                    self.on_error(f"camera frame at {stamp_ns} ns dropped: "
+                                  f"{type(exc).__name__}: {exc}")
         finally:
             self.rig.close()
 

@@ -84,7 +84,8 @@ class SimRunner:
     def _start_renderer(self) -> None:
         def sink(stamp_ns: int, frames: dict[str, np.ndarray]) -> None:
             self.outputs.camera_frames(stamp_ns, frames, self.intrinsics)
-        self.renderer = RenderWorker(self.sim.model, self.config.render, sink)
+        self.renderer = RenderWorker(self.sim.model, self.config.render, sink,
+                                     self.outputs.warning)
 
     # -- requests from other threads -------------------------------------------------------------
     def command(self, fn: Callable[[Simulation], object]):

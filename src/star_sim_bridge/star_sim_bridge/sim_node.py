@@ -166,7 +166,12 @@ class SimNode(Node):
 
     # -- outputs (runner.Outputs) ----------------------------------------------------------------
     def _send(self, key: str, msg) -> None:
-        self._pub[key].publish(msg)
+        try:
+            self._pub[key].publish(msg)
+        except Exception:
+            if self.context.ok():
+                raise
+            return            # Ctrl-C shut the context down under the sim threads: drop quietly
         self.published[key] += 1
 
     def clock(self, stamp_ns: int) -> None:
@@ -199,7 +204,8 @@ class SimNode(Node):
         self._send("instruction", String(data=text))
 
     def warning(self, text: str) -> None:
-        self.get_logger().warning(text, throttle_duration_sec=_THROTTLE_S)
+        if self.context.ok():
+            self.get_logger().warning(text, throttle_duration_sec=_THROTTLE_S)
 
     def destroy_node(self) -> None:
         self.runner.stop()
