@@ -31,6 +31,678 @@
         <box size="0.002 0.084 0.056" />
       </geometry>
     </visual>
+    <visual name="right_taxel_000_skin">
+      <origin xyz="0.0121 0.039 0.0695" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_001_skin">
+      <origin xyz="0.0121 0.033 0.0695" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_002_skin">
+      <origin xyz="0.0121 0.027 0.0695" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_003_skin">
+      <origin xyz="0.0121 0.021 0.0695" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_004_skin">
+      <origin xyz="0.0121 0.015 0.0695" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_005_skin">
+      <origin xyz="0.0121 0.009 0.0695" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_006_skin">
+      <origin xyz="0.0121 0.003 0.0695" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_007_skin">
+      <origin xyz="0.0121 -0.003 0.0695" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_008_skin">
+      <origin xyz="0.0121 -0.009 0.0695" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_009_skin">
+      <origin xyz="0.0121 -0.015 0.0695" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_010_skin">
+      <origin xyz="0.0121 -0.021 0.0695" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_011_skin">
+      <origin xyz="0.0121 -0.027 0.0695" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_012_skin">
+      <origin xyz="0.0121 -0.033 0.0695" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_013_skin">
+      <origin xyz="0.0121 -0.039 0.0695" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_014_skin">
+      <origin xyz="0.0121 0.039 0.0625" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_015_skin">
+      <origin xyz="0.0121 0.033 0.0625" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_016_skin">
+      <origin xyz="0.0121 0.027 0.0625" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_017_skin">
+      <origin xyz="0.0121 0.021 0.0625" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_018_skin">
+      <origin xyz="0.0121 0.015 0.0625" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_019_skin">
+      <origin xyz="0.0121 0.009 0.0625" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_020_skin">
+      <origin xyz="0.0121 0.003 0.0625" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_021_skin">
+      <origin xyz="0.0121 -0.003 0.0625" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_022_skin">
+      <origin xyz="0.0121 -0.009 0.0625" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_023_skin">
+      <origin xyz="0.0121 -0.015 0.0625" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_024_skin">
+      <origin xyz="0.0121 -0.021 0.0625" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_025_skin">
+      <origin xyz="0.0121 -0.027 0.0625" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_026_skin">
+      <origin xyz="0.0121 -0.033 0.0625" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_027_skin">
+      <origin xyz="0.0121 -0.039 0.0625" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_028_skin">
+      <origin xyz="0.0121 0.039 0.0555" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_029_skin">
+      <origin xyz="0.0121 0.033 0.0555" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_030_skin">
+      <origin xyz="0.0121 0.027 0.0555" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_031_skin">
+      <origin xyz="0.0121 0.021 0.0555" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_032_skin">
+      <origin xyz="0.0121 0.015 0.0555" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_033_skin">
+      <origin xyz="0.0121 0.009 0.0555" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_034_skin">
+      <origin xyz="0.0121 0.003 0.0555" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_035_skin">
+      <origin xyz="0.0121 -0.003 0.0555" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_036_skin">
+      <origin xyz="0.0121 -0.009 0.0555" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_037_skin">
+      <origin xyz="0.0121 -0.015 0.0555" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_038_skin">
+      <origin xyz="0.0121 -0.021 0.0555" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_039_skin">
+      <origin xyz="0.0121 -0.027 0.0555" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_040_skin">
+      <origin xyz="0.0121 -0.033 0.0555" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_041_skin">
+      <origin xyz="0.0121 -0.039 0.0555" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_042_skin">
+      <origin xyz="0.0121 0.039 0.0485" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_043_skin">
+      <origin xyz="0.0121 0.033 0.0485" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_044_skin">
+      <origin xyz="0.0121 0.027 0.0485" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_045_skin">
+      <origin xyz="0.0121 0.021 0.0485" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_046_skin">
+      <origin xyz="0.0121 0.015 0.0485" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_047_skin">
+      <origin xyz="0.0121 0.009 0.0485" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_048_skin">
+      <origin xyz="0.0121 0.003 0.0485" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_049_skin">
+      <origin xyz="0.0121 -0.003 0.0485" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_050_skin">
+      <origin xyz="0.0121 -0.009 0.0485" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_051_skin">
+      <origin xyz="0.0121 -0.015 0.0485" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_052_skin">
+      <origin xyz="0.0121 -0.021 0.0485" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_053_skin">
+      <origin xyz="0.0121 -0.027 0.0485" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_054_skin">
+      <origin xyz="0.0121 -0.033 0.0485" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_055_skin">
+      <origin xyz="0.0121 -0.039 0.0485" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_056_skin">
+      <origin xyz="0.0121 0.039 0.0415" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_057_skin">
+      <origin xyz="0.0121 0.033 0.0415" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_058_skin">
+      <origin xyz="0.0121 0.027 0.0415" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_059_skin">
+      <origin xyz="0.0121 0.021 0.0415" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_060_skin">
+      <origin xyz="0.0121 0.015 0.0415" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_061_skin">
+      <origin xyz="0.0121 0.009 0.0415" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_062_skin">
+      <origin xyz="0.0121 0.003 0.0415" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_063_skin">
+      <origin xyz="0.0121 -0.003 0.0415" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_064_skin">
+      <origin xyz="0.0121 -0.009 0.0415" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_065_skin">
+      <origin xyz="0.0121 -0.015 0.0415" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_066_skin">
+      <origin xyz="0.0121 -0.021 0.0415" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_067_skin">
+      <origin xyz="0.0121 -0.027 0.0415" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_068_skin">
+      <origin xyz="0.0121 -0.033 0.0415" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_069_skin">
+      <origin xyz="0.0121 -0.039 0.0415" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_070_skin">
+      <origin xyz="0.0121 0.039 0.0345" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_071_skin">
+      <origin xyz="0.0121 0.033 0.0345" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_072_skin">
+      <origin xyz="0.0121 0.027 0.0345" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_073_skin">
+      <origin xyz="0.0121 0.021 0.0345" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_074_skin">
+      <origin xyz="0.0121 0.015 0.0345" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_075_skin">
+      <origin xyz="0.0121 0.009 0.0345" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_076_skin">
+      <origin xyz="0.0121 0.003 0.0345" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_077_skin">
+      <origin xyz="0.0121 -0.003 0.0345" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_078_skin">
+      <origin xyz="0.0121 -0.009 0.0345" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_079_skin">
+      <origin xyz="0.0121 -0.015 0.0345" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_080_skin">
+      <origin xyz="0.0121 -0.021 0.0345" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_081_skin">
+      <origin xyz="0.0121 -0.027 0.0345" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_082_skin">
+      <origin xyz="0.0121 -0.033 0.0345" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_083_skin">
+      <origin xyz="0.0121 -0.039 0.0345" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_084_skin">
+      <origin xyz="0.0121 0.039 0.0275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_085_skin">
+      <origin xyz="0.0121 0.033 0.0275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_086_skin">
+      <origin xyz="0.0121 0.027 0.0275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_087_skin">
+      <origin xyz="0.0121 0.021 0.0275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_088_skin">
+      <origin xyz="0.0121 0.015 0.0275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_089_skin">
+      <origin xyz="0.0121 0.009 0.0275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_090_skin">
+      <origin xyz="0.0121 0.003 0.0275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_091_skin">
+      <origin xyz="0.0121 -0.003 0.0275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_092_skin">
+      <origin xyz="0.0121 -0.009 0.0275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_093_skin">
+      <origin xyz="0.0121 -0.015 0.0275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_094_skin">
+      <origin xyz="0.0121 -0.021 0.0275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_095_skin">
+      <origin xyz="0.0121 -0.027 0.0275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_096_skin">
+      <origin xyz="0.0121 -0.033 0.0275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_097_skin">
+      <origin xyz="0.0121 -0.039 0.0275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_098_skin">
+      <origin xyz="0.0121 0.039 0.0205" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_099_skin">
+      <origin xyz="0.0121 0.033 0.0205" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_100_skin">
+      <origin xyz="0.0121 0.027 0.0205" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_101_skin">
+      <origin xyz="0.0121 0.021 0.0205" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_102_skin">
+      <origin xyz="0.0121 0.015 0.0205" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_103_skin">
+      <origin xyz="0.0121 0.009 0.0205" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_104_skin">
+      <origin xyz="0.0121 0.003 0.0205" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_105_skin">
+      <origin xyz="0.0121 -0.003 0.0205" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_106_skin">
+      <origin xyz="0.0121 -0.009 0.0205" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_107_skin">
+      <origin xyz="0.0121 -0.015 0.0205" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_108_skin">
+      <origin xyz="0.0121 -0.021 0.0205" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_109_skin">
+      <origin xyz="0.0121 -0.027 0.0205" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_110_skin">
+      <origin xyz="0.0121 -0.033 0.0205" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_111_skin">
+      <origin xyz="0.0121 -0.039 0.0205" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.003" />
+      </geometry>
+    </visual>
   </link>
   <joint name="right_index_abduction" type="revolute">
     <parent link="right_palm" />
@@ -71,6 +743,78 @@
         <box size="0.002 0.01445 0.024" />
       </geometry>
     </visual>
+    <visual name="right_taxel_136_skin">
+      <origin xyz="0.00835 0.0045 0.032" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_137_skin">
+      <origin xyz="0.00835 0 0.032" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_138_skin">
+      <origin xyz="0.00835 -0.0045 0.032" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_139_skin">
+      <origin xyz="0.00835 0.0045 0.026" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_140_skin">
+      <origin xyz="0.00835 0 0.026" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_141_skin">
+      <origin xyz="0.00835 -0.0045 0.026" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_142_skin">
+      <origin xyz="0.00835 0.0045 0.02" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_143_skin">
+      <origin xyz="0.00835 0 0.02" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_144_skin">
+      <origin xyz="0.00835 -0.0045 0.02" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_145_skin">
+      <origin xyz="0.00835 0.0045 0.014" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_146_skin">
+      <origin xyz="0.00835 0 0.014" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_147_skin">
+      <origin xyz="0.00835 -0.0045 0.014" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
   </link>
   <joint name="right_index_pip" type="revolute">
     <parent link="right_index_proximal" />
@@ -98,10 +842,136 @@
         <box size="0.002 0.01445 0.015" />
       </geometry>
     </visual>
+    <visual name="right_taxel_148_skin">
+      <origin xyz="0.00835 0.0045 0.01725" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_149_skin">
+      <origin xyz="0.00835 0 0.01725" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_150_skin">
+      <origin xyz="0.00835 -0.0045 0.01725" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_151_skin">
+      <origin xyz="0.00835 0.0045 0.01225" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_152_skin">
+      <origin xyz="0.00835 0 0.01225" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_153_skin">
+      <origin xyz="0.00835 -0.0045 0.01225" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_154_skin">
+      <origin xyz="0.00835 0.0045 0.00725" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_155_skin">
+      <origin xyz="0.00835 0 0.00725" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_156_skin">
+      <origin xyz="0.00835 -0.0045 0.00725" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
     <visual name="right_index_distal_pad">
       <origin xyz="0.009 0 0.036" rpy="0 0 0" />
       <geometry>
         <box size="0.002 0.01445 0.016" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_157_skin">
+      <origin xyz="0.0086 0.0045 0.042" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_158_skin">
+      <origin xyz="0.0086 0 0.042" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_159_skin">
+      <origin xyz="0.0086 -0.0045 0.042" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_160_skin">
+      <origin xyz="0.0086 0.0045 0.038" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_161_skin">
+      <origin xyz="0.0086 0 0.038" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_162_skin">
+      <origin xyz="0.0086 -0.0045 0.038" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_163_skin">
+      <origin xyz="0.0086 0.0045 0.034" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_164_skin">
+      <origin xyz="0.0086 0 0.034" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_165_skin">
+      <origin xyz="0.0086 -0.0045 0.034" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_166_skin">
+      <origin xyz="0.0086 0.0045 0.03" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_167_skin">
+      <origin xyz="0.0086 0 0.03" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_168_skin">
+      <origin xyz="0.0086 -0.0045 0.03" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
       </geometry>
     </visual>
   </link>
@@ -136,6 +1006,78 @@
         <box size="0.002 0.01445 0.024" />
       </geometry>
     </visual>
+    <visual name="right_taxel_169_skin">
+      <origin xyz="0.00835 0.0045 0.034" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_170_skin">
+      <origin xyz="0.00835 0 0.034" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_171_skin">
+      <origin xyz="0.00835 -0.0045 0.034" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_172_skin">
+      <origin xyz="0.00835 0.0045 0.028" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_173_skin">
+      <origin xyz="0.00835 0 0.028" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_174_skin">
+      <origin xyz="0.00835 -0.0045 0.028" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_175_skin">
+      <origin xyz="0.00835 0.0045 0.022" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_176_skin">
+      <origin xyz="0.00835 0 0.022" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_177_skin">
+      <origin xyz="0.00835 -0.0045 0.022" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_178_skin">
+      <origin xyz="0.00835 0.0045 0.016" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_179_skin">
+      <origin xyz="0.00835 0 0.016" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_180_skin">
+      <origin xyz="0.00835 -0.0045 0.016" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
   </link>
   <joint name="right_middle_pip" type="revolute">
     <parent link="right_middle_proximal" />
@@ -163,10 +1105,136 @@
         <box size="0.002 0.01445 0.015" />
       </geometry>
     </visual>
+    <visual name="right_taxel_181_skin">
+      <origin xyz="0.00835 0.0045 0.01775" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_182_skin">
+      <origin xyz="0.00835 0 0.01775" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_183_skin">
+      <origin xyz="0.00835 -0.0045 0.01775" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_184_skin">
+      <origin xyz="0.00835 0.0045 0.01275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_185_skin">
+      <origin xyz="0.00835 0 0.01275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_186_skin">
+      <origin xyz="0.00835 -0.0045 0.01275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_187_skin">
+      <origin xyz="0.00835 0.0045 0.00775" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_188_skin">
+      <origin xyz="0.00835 0 0.00775" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_189_skin">
+      <origin xyz="0.00835 -0.0045 0.00775" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
     <visual name="right_middle_distal_pad">
       <origin xyz="0.009 0 0.038" rpy="0 0 0" />
       <geometry>
         <box size="0.002 0.01445 0.016" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_190_skin">
+      <origin xyz="0.0086 0.0045 0.044" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_191_skin">
+      <origin xyz="0.0086 0 0.044" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_192_skin">
+      <origin xyz="0.0086 -0.0045 0.044" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_193_skin">
+      <origin xyz="0.0086 0.0045 0.04" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_194_skin">
+      <origin xyz="0.0086 0 0.04" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_195_skin">
+      <origin xyz="0.0086 -0.0045 0.04" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_196_skin">
+      <origin xyz="0.0086 0.0045 0.036" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_197_skin">
+      <origin xyz="0.0086 0 0.036" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_198_skin">
+      <origin xyz="0.0086 -0.0045 0.036" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_199_skin">
+      <origin xyz="0.0086 0.0045 0.032" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_200_skin">
+      <origin xyz="0.0086 0 0.032" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_201_skin">
+      <origin xyz="0.0086 -0.0045 0.032" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
       </geometry>
     </visual>
   </link>
@@ -215,6 +1283,78 @@
         <box size="0.002 0.01445 0.024" />
       </geometry>
     </visual>
+    <visual name="right_taxel_202_skin">
+      <origin xyz="0.00835 0.0045 0.032" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_203_skin">
+      <origin xyz="0.00835 0 0.032" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_204_skin">
+      <origin xyz="0.00835 -0.0045 0.032" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_205_skin">
+      <origin xyz="0.00835 0.0045 0.026" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_206_skin">
+      <origin xyz="0.00835 0 0.026" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_207_skin">
+      <origin xyz="0.00835 -0.0045 0.026" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_208_skin">
+      <origin xyz="0.00835 0.0045 0.02" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_209_skin">
+      <origin xyz="0.00835 0 0.02" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_210_skin">
+      <origin xyz="0.00835 -0.0045 0.02" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_211_skin">
+      <origin xyz="0.00835 0.0045 0.014" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_212_skin">
+      <origin xyz="0.00835 0 0.014" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_213_skin">
+      <origin xyz="0.00835 -0.0045 0.014" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
   </link>
   <joint name="right_ring_pip" type="revolute">
     <parent link="right_ring_proximal" />
@@ -242,10 +1382,136 @@
         <box size="0.002 0.01445 0.015" />
       </geometry>
     </visual>
+    <visual name="right_taxel_214_skin">
+      <origin xyz="0.00835 0.0045 0.01725" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_215_skin">
+      <origin xyz="0.00835 0 0.01725" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_216_skin">
+      <origin xyz="0.00835 -0.0045 0.01725" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_217_skin">
+      <origin xyz="0.00835 0.0045 0.01225" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_218_skin">
+      <origin xyz="0.00835 0 0.01225" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_219_skin">
+      <origin xyz="0.00835 -0.0045 0.01225" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_220_skin">
+      <origin xyz="0.00835 0.0045 0.00725" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_221_skin">
+      <origin xyz="0.00835 0 0.00725" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_222_skin">
+      <origin xyz="0.00835 -0.0045 0.00725" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.00225" />
+      </geometry>
+    </visual>
     <visual name="right_ring_distal_pad">
       <origin xyz="0.009 0 0.036" rpy="0 0 0" />
       <geometry>
         <box size="0.002 0.01445 0.016" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_223_skin">
+      <origin xyz="0.0086 0.0045 0.042" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_224_skin">
+      <origin xyz="0.0086 0 0.042" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_225_skin">
+      <origin xyz="0.0086 -0.0045 0.042" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_226_skin">
+      <origin xyz="0.0086 0.0045 0.038" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_227_skin">
+      <origin xyz="0.0086 0 0.038" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_228_skin">
+      <origin xyz="0.0086 -0.0045 0.038" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_229_skin">
+      <origin xyz="0.0086 0.0045 0.034" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_230_skin">
+      <origin xyz="0.0086 0 0.034" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_231_skin">
+      <origin xyz="0.0086 -0.0045 0.034" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_232_skin">
+      <origin xyz="0.0086 0.0045 0.03" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_233_skin">
+      <origin xyz="0.0086 0 0.03" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_234_skin">
+      <origin xyz="0.0086 -0.0045 0.03" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
       </geometry>
     </visual>
   </link>
@@ -309,6 +1575,78 @@
         <box size="0.002 0.01275 0.022" />
       </geometry>
     </visual>
+    <visual name="right_taxel_235_skin">
+      <origin xyz="0.0076 0.004 0.02825" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_236_skin">
+      <origin xyz="0.0076 0 0.02825" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_237_skin">
+      <origin xyz="0.0076 -0.004 0.02825" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_238_skin">
+      <origin xyz="0.0076 0.004 0.02275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_239_skin">
+      <origin xyz="0.0076 0 0.02275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_240_skin">
+      <origin xyz="0.0076 -0.004 0.02275" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_241_skin">
+      <origin xyz="0.0076 0.004 0.01725" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_242_skin">
+      <origin xyz="0.0076 0 0.01725" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_243_skin">
+      <origin xyz="0.0076 -0.004 0.01725" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_244_skin">
+      <origin xyz="0.0076 0.004 0.01175" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_245_skin">
+      <origin xyz="0.0076 0 0.01175" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_246_skin">
+      <origin xyz="0.0076 -0.004 0.01175" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
   </link>
   <joint name="right_little_pip" type="revolute">
     <parent link="right_little_proximal" />
@@ -336,10 +1674,136 @@
         <box size="0.002 0.01275 0.0135" />
       </geometry>
     </visual>
+    <visual name="right_taxel_247_skin">
+      <origin xyz="0.0076 0.004 0.014875" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_248_skin">
+      <origin xyz="0.0076 0 0.014875" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_249_skin">
+      <origin xyz="0.0076 -0.004 0.014875" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_250_skin">
+      <origin xyz="0.0076 0.004 0.010375" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_251_skin">
+      <origin xyz="0.0076 0 0.010375" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_252_skin">
+      <origin xyz="0.0076 -0.004 0.010375" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_253_skin">
+      <origin xyz="0.0076 0.004 0.005875" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_254_skin">
+      <origin xyz="0.0076 0 0.005875" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_255_skin">
+      <origin xyz="0.0076 -0.004 0.005875" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
     <visual name="right_little_distal_pad">
       <origin xyz="0.008 0 0.03" rpy="0 0 0" />
       <geometry>
         <box size="0.002 0.01275 0.016" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_256_skin">
+      <origin xyz="0.0076 0.004 0.036" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_257_skin">
+      <origin xyz="0.0076 0 0.036" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_258_skin">
+      <origin xyz="0.0076 -0.004 0.036" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_259_skin">
+      <origin xyz="0.0076 0.004 0.032" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_260_skin">
+      <origin xyz="0.0076 0 0.032" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_261_skin">
+      <origin xyz="0.0076 -0.004 0.032" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_262_skin">
+      <origin xyz="0.0076 0.004 0.028" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_263_skin">
+      <origin xyz="0.0076 0 0.028" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_264_skin">
+      <origin xyz="0.0076 -0.004 0.028" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_265_skin">
+      <origin xyz="0.0076 0.004 0.024" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_266_skin">
+      <origin xyz="0.0076 0 0.024" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_267_skin">
+      <origin xyz="0.0076 -0.004 0.024" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.002" />
       </geometry>
     </visual>
   </link>
@@ -408,6 +1872,78 @@
         <box size="0.002 0.01615 0.022" />
       </geometry>
     </visual>
+    <visual name="right_taxel_112_skin">
+      <origin xyz="0.0086 0.005 0.02525" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_113_skin">
+      <origin xyz="0.0086 0 0.02525" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_114_skin">
+      <origin xyz="0.0086 -0.005 0.02525" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_115_skin">
+      <origin xyz="0.0086 0.005 0.01975" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_116_skin">
+      <origin xyz="0.0086 0 0.01975" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_117_skin">
+      <origin xyz="0.0086 -0.005 0.01975" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_118_skin">
+      <origin xyz="0.0086 0.005 0.01425" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_119_skin">
+      <origin xyz="0.0086 0 0.01425" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_120_skin">
+      <origin xyz="0.0086 -0.005 0.01425" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_121_skin">
+      <origin xyz="0.0086 0.005 0.00875" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_122_skin">
+      <origin xyz="0.0086 0 0.00875" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_123_skin">
+      <origin xyz="0.0086 -0.005 0.00875" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
   </link>
   <joint name="right_thumb_ip" type="revolute">
     <parent link="right_thumb_proximal" />
@@ -433,6 +1969,78 @@
       <origin xyz="0.0095 0 0.018" rpy="0 0 0" />
       <geometry>
         <box size="0.002 0.01615 0.02" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_124_skin">
+      <origin xyz="0.0086 0.005 0.0255" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_125_skin">
+      <origin xyz="0.0086 0 0.0255" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_126_skin">
+      <origin xyz="0.0086 -0.005 0.0255" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_127_skin">
+      <origin xyz="0.0086 0.005 0.0205" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_128_skin">
+      <origin xyz="0.0086 0 0.0205" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_129_skin">
+      <origin xyz="0.0086 -0.005 0.0205" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_130_skin">
+      <origin xyz="0.0086 0.005 0.0155" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_131_skin">
+      <origin xyz="0.0086 0 0.0155" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_132_skin">
+      <origin xyz="0.0086 -0.005 0.0155" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_133_skin">
+      <origin xyz="0.0086 0.005 0.0105" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_134_skin">
+      <origin xyz="0.0086 0 0.0105" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
+      </geometry>
+    </visual>
+    <visual name="right_taxel_135_skin">
+      <origin xyz="0.0086 -0.005 0.0105" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0025" />
       </geometry>
     </visual>
   </link>

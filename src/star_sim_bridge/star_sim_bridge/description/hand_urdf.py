@@ -63,12 +63,17 @@ class _Converter:
             ET.SubElement(element, "inertia", ixx=_fmt(ixx), iyy=_fmt(iyy), izz=_fmt(izz),
                           ixy="0", ixz="0", iyz="0")
         for geom in body.findall("geom"):
-            if geom.get("type", "sphere") != "box":
-                raise ValueError(f"geom {geom.get('name')}: only box geoms are converted")
+            kind = geom.get("type", "sphere")
+            if kind not in ("box", "sphere"):
+                raise ValueError(f"geom {geom.get('name')}: only box and sphere geoms are converted")
             visual = ET.SubElement(link, "visual", name=geom.get("name"))
             _origin(visual, _floats(geom.get("pos"), [0, 0, 0]), _rotation(geom))
-            ET.SubElement(ET.SubElement(visual, "geometry"), "box",
-                          size=_fmt(2.0 * _floats(geom.get("size"), [0, 0, 0])))
+            size = _floats(geom.get("size"), [0, 0, 0])
+            shape = ET.SubElement(visual, "geometry")
+            if kind == "box":
+                ET.SubElement(shape, "box", size=_fmt(2.0 * size))
+            else:
+                ET.SubElement(shape, "sphere", radius=_fmt(size[0]))
 
     def joint(self, parent: ET.Element, body: ET.Element) -> None:
         hinges = body.findall("joint")
