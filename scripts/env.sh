@@ -10,6 +10,10 @@ export AMENT_PREFIX_PATH="$VIRTUAL_ENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 # DDS discovery never leaves loopback (DESIGN section 7).
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+# Fast DDS profile for raw cameras between processes: a shared-memory segment that carries a
+# 3 MB frame whole (the default 512 KB one makes Fast DDS fragment it over UDP and lose about
+# half the frames best-effort); UDP restricted to loopback. A profile set by the user wins.
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_star_root/config/fastdds_large_data.xml}"
 # Offscreen MuJoCo rendering (software EGL on CPU machines).
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 export PYOPENGL_PLATFORM="${PYOPENGL_PLATFORM:-egl}"
