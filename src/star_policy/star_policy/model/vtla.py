@@ -1,0 +1,295 @@
+"""The VTLA model: prefix (images, tactile, prompt) + action suffix, flow matching, cached sampling.
+
+``compute_loss`` runs prefix and suffix jointly (flow loss + future tactile loss);
+``sample_actions`` encodes the prefix once, keeps its keys/values, and integrates the flow over
+the action suffix with forward Euler, reusing that cache at every step.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import torch
+from torch import nn
+
+from star_msgs_py.errors import NonFiniteError, ShapeError
+from star_msgs_py.taxels import TaxelLayout, default_layout
+from star_msgs_py.vectors import ACTIVE_MASK
+
+from .attention_mask import Tokens, TokenKind, build_mask
+from .config import ConfigError, ModelConfig
+from .flow import interpolate, sample_time, time_embedding
+from .gemma import AttentionMask, KVCache, MixtureDecoder
+from .heads import FutureTactileHeads, ForcePatchTargets
+from .tactile import NUM_HANDS, TactileEncoder, load_vtp_weights
+from .vision import ImageEncoder
+
+
+@dataclass
+class Observation:
+    """Model inputs for a batch of B samples (torch tensors on the model's device).
+
+    images: (B, V, 3, S, S) float in [-1, 1], views in ``config.vision.cameras`` order;
+    image_mask: (B, V) bool, False for a missing view; tactile: (B, 2, 224, 224, 3) float32
+    tactile images (star_msgs_py.taxels; left, right); tactile_gate: (B, 2, 196) bool contact
+    gate (``TaxelLayout.gate_from_image``); tokens / token_mask: (B, L) prompt (tokenizer.py).
+    """
+
+    images: torch.Tensor
+    image_mask: torch.Tensor
+    tokens: torch.Tensor
+    token_mask: torch.Tensor
+    tactile: torch.Tensor | None = None
+    tactile_gate: torch.Tensor | None = None
+
+    @property
+    def batch_size(self) -> int:
+        return self.images.shape[0]
+
+    def to(self, device: torch.device | str) -> "Observation":
+        return Observation(**{f.name: None if getattr(self, f.name) is None
+                              else getattr(self, f.name).to(device) for f in fields(self)})
+
+
+@dataclass
+class PrefixCache:
+    """Per-layer prefix keys/values plus the prefix tokens' bookkeeping (for the suffix mask)."""
+
+    kv: KVCache
+    tokens: Tokens
+    suffix_start: int
+
+
+class VTLAModel(nn.Module):
+    """pi0.5-style VLM + action expert with sparse-global tactile tokens and future tactile heads."""
+
+    def __init__(self, cfg: ModelConfig, layout: TaxelLayout | None = None):
+        super().__init__()
+        self.cfg = cfg.validate()
+        layout = layout or default_layout()
+        if cfg.recipe.use_tactile and layout.num_patches != cfg.tactile.patches_per_hand:
+            raise ConfigError(f"taxel layout has {layout.num_patches} patches per hand, the "
+                              f"tactile encoder makes {cfg.tactile.patches_per_hand}")
+        width, expert = cfg.backbone.width, cfg.expert.width
+        self.image_encoder = ImageEncoder(cfg.vision, width)
+        self.tactile_encoder = (TactileEncoder(cfg.tactile, width,
+                                               global_token=cfg.recipe.global_tactile)
+                                if cfg.recipe.use_tactile else None)
+        self.embed_tokens = nn.Embedding(cfg.vocab_size, width)
+        self.decoder = MixtureDecoder(cfg.backbone, cfg.expert)
+        self.action_in = nn.Linear(cfg.action_dim, expert)
+        self.action_out = nn.Linear(expert, cfg.action_dim)
+        self.time_mlp = nn.Sequential(nn.Linear(expert, expert), nn.SiLU(),
+                                      nn.Linear(expert, expert), nn.SiLU())
+        steps = cfg.recipe.future_steps
+        if steps:
+            patch_pixels = cfg.tactile.encoder.patch_size ** 2
+            self.future_tactile = FutureTactileHeads(width, len(steps), patch_pixels)
+            self.force_targets = ForcePatchTargets(cfg, layout)
+        else:
+            self.future_tactile = self.force_targets = None
+        self.register_buffer("action_mask", torch.as_tensor(ACTIVE_MASK.copy()), persistent=False)
+
+    # -- set-up ---------------------------------------------------------------------------------
+    def initialize_for_training(self) -> None:
+        """Apply the recipe's initialisation: the tactile encoder from VTP weights when configured.
+
+        With ``recipe.vtp_init`` the file ``tactile.vtp_checkpoint`` must exist; without it
+        (ablation "w/o VTP") the encoder keeps its random initialisation.
+        """
+        if self.tactile_encoder is None or not self.cfg.recipe.vtp_init:
+            return
+        if not self.cfg.tactile.vtp_checkpoint:
+            raise ConfigError("recipe.vtp_init is true but tactile.vtp_checkpoint is not set: "
+                              "give the VTP checkpoint, or use the 'wo_vtp' ablation")
+        load_vtp_weights(self.tactile_encoder, self.cfg.tactile.vtp_checkpoint)
+
+    @property
+    def dtype(self) -> torch.dtype:
+        return self.action_in.weight.dtype
+
+    @property
+    def device(self) -> torch.device:
+        return self.action_in.weight.device
+
+    def num_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters())
+
+    # -- inputs ---------------------------------------------------------------------------------
+    def check_observation(self, obs: Observation) -> None:
+        """Raise ShapeError / NonFiniteError naming the first bad field."""
+        c, b = self.cfg, obs.batch_size
+        views, size = len(c.vision.cameras), c.vision.image_size
+        expect = {"images": (b, views, 3, size, size), "image_mask": (b, views),
+                  "tokens": (b, c.max_token_len), "token_mask": (b, c.max_token_len)}
+        if c.recipe.use_tactile:
+            t = c.tactile.image_size
+            expect |= {"tactile": (b, NUM_HANDS, t, t, 3),
+                       "tactile_gate": (b, NUM_HANDS, c.tactile.patches_per_hand)}
+        for name, shape in expect.items():
+            value = getattr(obs, name)
+            if value is None or tuple(value.shape) != shape:
+                got = None if value is None else tuple(value.shape)
+                raise ShapeError(f"observation.{name} must have shape {shape}, got {got}")
+        for name in ("image_mask", "token_mask") + (("tactile_gate",) if c.recipe.use_tactile else ()):
+            if getattr(obs, name).dtype != torch.bool:
+                raise ShapeError(f"observation.{name} must be bool, got {getattr(obs, name).dtype}")
+        for name in ("images", "tactile"):
+            value = getattr(obs, name)
+            if value is not None and name in expect and not bool(torch.isfinite(value).all()):
+                raise NonFiniteError(f"observation.{name} holds NaN or inf")
+        if obs.tokens.dtype != torch.long or int(obs.tokens.min()) < 0 \
+                or int(obs.tokens.max()) >= c.vocab_size:
+            raise ShapeError(f"observation.tokens must be int64 ids in [0, {c.vocab_size})")
+
+    def embed_prefix(self, obs: Observation, *, inference: bool = False) -> Tokens:
+        """Prefix tokens in order: views, then per hand [global,] 196 patches, then the prompt."""
+        self.check_observation(obs)
+        c = self.cfg
+        segments = []
+        images = self.image_encoder(obs.images)
+        n = c.vision.tokens_per_view
+        for v in range(len(c.vision.cameras)):
+            segments.append(Tokens.segment(images[:, v * n:(v + 1) * n], TokenKind.IMAGE,
+                                           obs.image_mask[:, v:v + 1]))
+        if self.tactile_encoder is not None:
+            hide = inference and c.recipe.mask_tactile_at_inference
+            global_tokens, patches = self.tactile_encoder(obs.tactile)
+            for hand in range(NUM_HANDS):
+                if global_tokens is not None:
+                    valid = obs.tactile_gate.new_full((obs.batch_size, 1), not hide)
+                    segments.append(Tokens.segment(global_tokens[:, hand:hand + 1],
+                                                   TokenKind.TACTILE_GLOBAL, valid, hand))
+                gate = obs.tactile_gate[:, hand]
+                if not c.recipe.sparse_tactile:
+                    gate = torch.ones_like(gate)
+                segments.append(Tokens.segment(patches[:, hand], TokenKind.TACTILE_PATCH,
+                                               gate & (not hide), hand))
+        language = self.embed_tokens(obs.tokens) * math.sqrt(c.backbone.width)
+        segments.append(Tokens.segment(language.to(self.dtype), TokenKind.LANGUAGE, obs.token_mask))
+        return Tokens.concat(segments)
+
+    def embed_suffix(self, noisy_actions: torch.Tensor, tau: torch.Tensor, start: int
+                     ) -> tuple[Tokens, torch.Tensor]:
+        """Action tokens (positions from ``start``) and the time condition of the expert's adaRMS."""
+        emb = self.action_in(noisy_actions.to(self.dtype))
+        cond = self.time_mlp(time_embedding(tau, self.cfg.expert.width).to(self.dtype))
+        valid = torch.ones(emb.shape[:2], dtype=torch.bool, device=emb.device)
+        return Tokens.concat([Tokens.segment(emb, TokenKind.ACTION, valid)], start=start), cond
+
+    # -- velocity -------------------------------------------------------------------------------
+    def _joint(self, prefix: Tokens, noisy_actions: torch.Tensor, tau: torch.Tensor):
+        """Prefix and suffix through the decoder together: (prefix outputs, velocity)."""
+        suffix, cond = self.embed_suffix(noisy_actions, tau, len(prefix))
+        everything = Tokens.cat(prefix.bookkeeping(), suffix.bookkeeping())
+        prefix_out, suffix_out, _ = self.decoder(
+            prefix.embeddings, suffix.embeddings, build_mask(everything, everything),
+            everything.positions, cond)
+        return prefix_out, self._velocity(suffix_out)
+
+    def _velocity(self, suffix_out: torch.Tensor) -> torch.Tensor:
+        return self.action_out(suffix_out).float() * self.action_mask
+
+    def encode_prefix(self, prefix: Tokens, *, suffix_start: int | None = None) -> PrefixCache:
+        """Run the prefix once and keep every layer's keys/values."""
+        _, _, kv = self.decoder(prefix.embeddings, None, build_mask(prefix, prefix),
+                                prefix.positions, return_cache=True)
+        start = len(prefix) if suffix_start is None else suffix_start
+        return PrefixCache(kv, prefix.bookkeeping(), start)
+
+    def velocity_cached(self, cache: PrefixCache, noisy_actions: torch.Tensor, tau: torch.Tensor,
+                        mask: AttentionMask | None = None) -> torch.Tensor:
+        """The flow velocity (B, H, 64) from the action suffix alone, against the prefix cache."""
+        suffix, cond = self.embed_suffix(noisy_actions, tau, cache.suffix_start)
+        if mask is None:
+            mask = build_mask(suffix, Tokens.cat(cache.tokens, suffix.bookkeeping()))
+        _, suffix_out, _ = self.decoder(None, suffix.embeddings, mask, suffix.positions, cond,
+                                        cache=cache.kv)
+        return self._velocity(suffix_out)
+
+    # -- training -------------------------------------------------------------------------------
+    def compute_loss(self, obs: Observation, actions: torch.Tensor,
+                     future_tactile_forces: torch.Tensor | None = None, *,
+                     noise: torch.Tensor | None = None, tau: torch.Tensor | None = None
+                     ) -> dict[str, torch.Tensor]:
+        """Flow-matching loss (active action dims) plus the weighted future tactile loss.
+
+        actions: (B, H, 64) normalized; future_tactile_forces: (B, 2, H, 268) taxel forces in
+        newtons at steps 1..H after the observation (needed when the recipe predicts them).
+        Returns ``{"loss", "flow", "future_tactile"}`` (the last only when predicted).
+        """
+        c, b = self.cfg, obs.batch_size
+        shape = (b, c.action_horizon, c.action_dim)
+        if tuple(actions.shape) != shape:
+            raise ShapeError(f"actions must have shape {shape}, got {tuple(actions.shape)}")
+        if not bool(torch.isfinite(actions).all()):
+            raise NonFiniteError("actions hold NaN or inf")
+        actions = actions.float() * self.action_mask
+        noise = torch.randn(shape, device=self.device) if noise is None else noise.float()
+        noise = noise * self.action_mask
+        tau = sample_time(b, c.flow, self.device) if tau is None else tau.float()
+        noisy, target = interpolate(actions, noise, tau)
+        prefix = self.embed_prefix(obs)
+        prefix_out, velocity = self._joint(prefix, noisy, tau)
+        flow = (velocity - target).pow(2)[..., self.action_mask].mean()
+        out = {"flow": flow, "loss": flow}
+        if self.future_tactile is not None:
+            if future_tactile_forces is None:
+                raise ValueError(f"recipe.future_tactile={c.recipe.future_tactile!r} needs "
+                                 "future_tactile_forces (B, 2, H, 268)")
+            if not bool(torch.isfinite(future_tactile_forces).all()):
+                raise NonFiniteError("future_tactile_forces hold NaN or inf")
+            steps = torch.as_tensor(c.recipe.future_steps, device=self.device) - 1
+            target_patches = self.force_targets(future_tactile_forces[:, :, steps])
+            patch_tokens = prefix_out[:, prefix.kind[0] == TokenKind.TACTILE_PATCH]
+            predicted = self.future_tactile(patch_tokens.reshape(b, NUM_HANDS, -1, patch_tokens.shape[-1]))
+            tactile = self.force_targets.loss(predicted, target_patches)
+            out["future_tactile"] = tactile
+            out["loss"] = flow + c.recipe.future_tactile_weight * tactile
+        return out
+
+    # -- inference ------------------------------------------------------------------------------
+    @torch.no_grad()
+    def sample_actions(self, obs: Observation, num_steps: int | None = None, *,
+                       noise: torch.Tensor | None = None, seed: int | None = None,
+                       use_cache: bool = True, compact_prefix: bool = True) -> torch.Tensor:
+        """Denoise an action chunk (B, H, 64) float32 (normalized; padding dims zero).
+
+        The prefix is encoded once; each of the ``num_steps`` Euler steps runs only the 50 action
+        tokens against the cached keys/values (``use_cache=False`` recomputes the whole sequence
+        every step: the reference the cache is tested and benchmarked against). With
+        ``compact_prefix`` the tokens no query may attend to (inactive tactile patches, prompt
+        padding, missing views) are dropped before caching: the result is the same, cheaper.
+        Noise comes from ``noise``, else a generator seeded with ``seed``, else the global RNG.
+        """
+        c = self.cfg
+        num_steps = c.flow.num_steps if num_steps is None else int(num_steps)
+        if num_steps < 1:
+            raise ValueError(f"num_steps must be >= 1, got {num_steps}")
+        b = obs.batch_size
+        shape = (b, c.action_horizon, c.action_dim)
+        if noise is None:
+            generator = None
+            if seed is not None:
+                generator = torch.Generator(device=self.device).manual_seed(int(seed))
+            noise = torch.randn(shape, generator=generator, device=self.device)
+        elif tuple(noise.shape) != shape:
+            raise ShapeError(f"noise must have shape {shape}, got {tuple(noise.shape)}")
+        x = noise.float().to(self.device) * self.action_mask
+        prefix = self.embed_prefix(obs, inference=True)
+        dt = 1.0 / num_steps
+        times = [torch.full((b,), k * dt, device=self.device) for k in range(num_steps)]
+        if not use_cache:
+            for tau in times:
+                x = x + dt * self._joint(prefix, x, tau)[1]
+            return x
+        start = len(prefix)
+        if compact_prefix:
+            prefix = prefix.select_valid()
+        cache = self.encode_prefix(prefix, suffix_start=start)
+        suffix_tokens, _ = self.embed_suffix(x, times[0], start)
+        mask = build_mask(suffix_tokens, Tokens.cat(cache.tokens, suffix_tokens.bookkeeping()))
+        for tau in times:
+            x = x + dt * self.velocity_cached(cache, x, tau, mask)
+        return x
+
