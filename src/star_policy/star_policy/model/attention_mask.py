@@ -97,5 +97,6 @@ def allowed_keys(queries: Tokens, keys: Tokens) -> torch.Tensor:
     return rule & keys.valid[:, None, :]
 
 
-def build_mask(queries: Tokens, keys: Tokens) -> AttentionMask:
-    return AttentionMask.build(allowed_keys(queries, keys))
+def build_mask(queries: Tokens, keys: Tokens, dtype: torch.dtype = torch.float32) -> AttentionMask:
+    """The attention bias for ``queries`` over ``keys`` in the compute dtype."""
+    return AttentionMask.build(allowed_keys(queries, keys), dtype)

@@ -27,3 +27,14 @@ def _short(keys: Sequence[str], limit: int = 20) -> str:
 
 class PromptTooLongError(ValueError):
     """The prompt (instruction + state) does not fit the model's language token budget."""
+
+
+def require_matching_state(what: str, expected: dict, loaded: dict) -> None:
+    """Raise :class:`CheckpointMismatchError` unless ``loaded`` has exactly ``expected``'s keys and shapes."""
+    missing = sorted(set(expected) - set(loaded))
+    unexpected = sorted(set(loaded) - set(expected))
+    shapes = sorted(f"{k}: file {tuple(loaded[k].shape)} != model {tuple(expected[k].shape)}"
+                    for k in set(expected) & set(loaded)
+                    if tuple(loaded[k].shape) != tuple(expected[k].shape))
+    if missing or unexpected or shapes:
+        raise CheckpointMismatchError(what, missing, unexpected, shapes)

@@ -88,22 +88,26 @@ class DecoderLayer(nn.Module):
 
 @dataclass
 class AttentionMask:
-    """Boolean (B, Q, K) mask (True = may attend) plus the rows that may attend to nothing.
+    """Additive attention bias (B, 1, Q, K): 0 where a query may attend, -inf elsewhere.
 
     Rows without any allowed key would make softmax NaN; they are opened to every key for the
-    softmax and their attention output is then set to zero, so such a token only keeps its
-    residual stream.
+    softmax and their attention output is then set to zero (``empty_rows``), so such a token
+    only keeps its residual stream. The bias is built once per forward and shared by all layers.
     """
 
-    allowed: torch.Tensor
+    bias: torch.Tensor
     empty_rows: torch.Tensor | None
 
     @classmethod
-    def build(cls, allowed: torch.Tensor) -> "AttentionMask":
+    def build(cls, allowed: torch.Tensor, dtype: torch.dtype = torch.float32) -> "AttentionMask":
+        """From a boolean (B, Q, K) mask, True = may attend."""
         empty = ~allowed.any(dim=-1)
-        if not bool(empty.any()):
-            return cls(allowed[:, None], None)
-        return cls((allowed | empty[..., None])[:, None], empty)
+        has_empty = bool(empty.any())
+        if has_empty:
+            allowed = allowed | empty[..., None]
+        bias = torch.zeros(allowed.shape, dtype=dtype, device=allowed.device)
+        bias.masked_fill_(~allowed, float("-inf"))
+        return cls(bias[:, None], empty if has_empty else None)
 
 
 def rope_tables(positions: torch.Tensor, head_dim: int, base: float = 10_000.0):
@@ -120,7 +124,7 @@ def apply_rope(x: torch.Tensor, cos: torch.Tensor, sin: torch.Tensor) -> torch.T
 
 
 def attend(q: torch.Tensor, k: torch.Tensor, v: torch.Tensor, mask: AttentionMask) -> torch.Tensor:
-    out = F.scaled_dot_product_attention(q, k, v, attn_mask=mask.allowed,
+    out = F.scaled_dot_product_attention(q, k, v, attn_mask=mask.bias,
                                          enable_gqa=q.shape[1] != k.shape[1])
     if mask.empty_rows is not None:
         out = out.masked_fill(mask.empty_rows[:, None, :, None], 0.0)

@@ -16,7 +16,7 @@ from safetensors.torch import load_file, save_file
 from torch import nn
 
 from .config import TactileConfig
-from .errors import CheckpointMismatchError
+from .errors import require_matching_state
 from .vit import ViTEncoder, sincos_2d
 
 FORCE_CHANNEL = 2  # normal force in newtons (star_msgs_py.taxels)
@@ -71,11 +71,5 @@ def save_vtp_weights(encoder: TactileEncoder, path: str | Path) -> None:
 def load_vtp_weights(encoder: TactileEncoder, path: str | Path) -> None:
     """Initialise the encoder's ViT from a VTP safetensors file; any key or shape mismatch raises."""
     loaded = load_file(str(path))
-    expected = encoder.vtp_state_dict()
-    missing = sorted(set(expected) - set(loaded))
-    unexpected = sorted(set(loaded) - set(expected))
-    shapes = sorted(f"{k}: file {tuple(loaded[k].shape)} != model {tuple(expected[k].shape)}"
-                    for k in set(expected) & set(loaded) if loaded[k].shape != expected[k].shape)
-    if missing or unexpected or shapes:
-        raise CheckpointMismatchError(f"VTP checkpoint {path}", missing, unexpected, shapes)
+    require_matching_state(f"VTP checkpoint {path}", encoder.vtp_state_dict(), loaded)
     encoder.vit.load_state_dict({k[len("vit."):]: v for k, v in loaded.items()})

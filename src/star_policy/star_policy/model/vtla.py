@@ -183,7 +183,7 @@ class VTLAModel(nn.Module):
         suffix, cond = self.embed_suffix(noisy_actions, tau, len(prefix))
         everything = Tokens.cat(prefix.bookkeeping(), suffix.bookkeeping())
         prefix_out, suffix_out, _ = self.decoder(
-            prefix.embeddings, suffix.embeddings, build_mask(everything, everything),
+            prefix.embeddings, suffix.embeddings, build_mask(everything, everything, self.dtype),
             everything.positions, cond)
         return prefix_out, self._velocity(suffix_out)
 
@@ -192,7 +192,7 @@ class VTLAModel(nn.Module):
 
     def encode_prefix(self, prefix: Tokens, *, suffix_start: int | None = None) -> PrefixCache:
         """Run the prefix once and keep every layer's keys/values."""
-        _, _, kv = self.decoder(prefix.embeddings, None, build_mask(prefix, prefix),
+        _, _, kv = self.decoder(prefix.embeddings, None, build_mask(prefix, prefix, self.dtype),
                                 prefix.positions, return_cache=True)
         start = len(prefix) if suffix_start is None else suffix_start
         return PrefixCache(kv, prefix.bookkeeping(), start)
@@ -202,7 +202,7 @@ class VTLAModel(nn.Module):
         """The flow velocity (B, H, 64) from the action suffix alone, against the prefix cache."""
         suffix, cond = self.embed_suffix(noisy_actions, tau, cache.suffix_start)
         if mask is None:
-            mask = build_mask(suffix, Tokens.cat(cache.tokens, suffix.bookkeeping()))
+            mask = build_mask(suffix, Tokens.cat(cache.tokens, suffix.bookkeeping()), self.dtype)
         _, suffix_out, _ = self.decoder(None, suffix.embeddings, mask, suffix.positions, cond,
                                         cache=cache.kv)
         return self._velocity(suffix_out)
@@ -288,7 +288,8 @@ class VTLAModel(nn.Module):
             prefix = prefix.select_valid()
         cache = self.encode_prefix(prefix, suffix_start=start)
         suffix_tokens, _ = self.embed_suffix(x, times[0], start)
-        mask = build_mask(suffix_tokens, Tokens.cat(cache.tokens, suffix_tokens.bookkeeping()))
+        mask = build_mask(suffix_tokens, Tokens.cat(cache.tokens, suffix_tokens.bookkeeping()),
+                          self.dtype)
         for tau in times:
             x = x + dt * self.velocity_cached(cache, x, tau, mask)
         return x

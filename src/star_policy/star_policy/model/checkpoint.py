@@ -1,0 +1,95 @@
+"""Checkpoint directories: config.yaml, model.safetensors, norm_stats.json, tokenizer (never pickle).
+
+::
+
+    <dir>/config.yaml        the full ModelConfig (presets + ablation resolved)
+    <dir>/model.safetensors  every parameter, in the dtype it was saved in
+    <dir>/norm_stats.json    state / action normalization statistics
+    <dir>/tokenizer.json     tokenizer kind (+ tokenizer.model for SentencePiece)
+
+Loading checks the weights against the model the config describes, and optionally the config
+against one the caller expects; any difference raises :class:`CheckpointMismatchError` naming
+the keys.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+import yaml
+from safetensors.torch import load_file, save_file
+
+from .config import ModelConfig, config_diff
+from .errors import CheckpointMismatchError, require_matching_state
+from .normalization import NormStats
+from .tokenizer import Tokenizer, load_tokenizer
+from .vtla import VTLAModel
+
+CONFIG_YAML = "config.yaml"
+WEIGHTS = "model.safetensors"
+FORMAT = "star-vtla"
+FORMAT_VERSION = "1"
+
+
+@dataclass
+class Checkpoint:
+    """Everything needed to run a trained model."""
+
+    model: VTLAModel
+    norm_stats: NormStats
+    tokenizer: Tokenizer
+
+
+def save_checkpoint(directory: str | Path, model: VTLAModel, norm_stats: NormStats,
+                    tokenizer: Tokenizer) -> Path:
+    """Write a checkpoint directory (created if needed; existing files are replaced)."""
+    check_tokenizer(tokenizer, model.cfg)
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    (directory / CONFIG_YAML).write_text(yaml.safe_dump(model.cfg.to_dict(), sort_keys=False),
+                                         encoding="utf-8")
+    tensors = {k: v.detach().to("cpu").contiguous() for k, v in model.state_dict().items()}
+    save_file(tensors, str(directory / WEIGHTS),
+              metadata={"format": FORMAT, "format_version": FORMAT_VERSION})
+    norm_stats.save(directory)
+    tokenizer.save(directory)
+    return directory
+
+
+def read_config(directory: str | Path) -> ModelConfig:
+    with open(Path(directory) / CONFIG_YAML, encoding="utf-8") as handle:
+        return ModelConfig.from_dict(yaml.safe_load(handle))
+
+
+def load_checkpoint(directory: str | Path, *, expected_config: ModelConfig | None = None,
+                    device: torch.device | str = "cpu", dtype: torch.dtype | None = None
+                    ) -> Checkpoint:
+    """Load a checkpoint directory; ``dtype`` None keeps the saved dtype."""
+    directory = Path(directory)
+    if not (directory / WEIGHTS).is_file():
+        raise FileNotFoundError(f"not a checkpoint directory (no {WEIGHTS}): {directory}")
+    cfg = read_config(directory)
+    if expected_config is not None:
+        diff = config_diff(expected_config, cfg)
+        if diff:
+            raise CheckpointMismatchError(f"checkpoint {directory}", config=diff)
+    state = load_file(str(directory / WEIGHTS))
+    with torch.device("meta"):
+        model = VTLAModel(cfg)
+    require_matching_state(f"checkpoint {directory}", model.state_dict(), state)
+    saved_dtype = next(iter(state.values())).dtype if state else torch.float32
+    model = VTLAModel(cfg).to(dtype=saved_dtype)
+    model.load_state_dict(state)
+    model = model.to(device=device, dtype=dtype or saved_dtype).eval()
+    tokenizer = load_tokenizer(directory)
+    check_tokenizer(tokenizer, cfg)
+    return Checkpoint(model, NormStats.load(directory), tokenizer)
+
+
+def check_tokenizer(tokenizer: Tokenizer, cfg: ModelConfig) -> None:
+    """The tokenizer's ids must fit the model's embedding table."""
+    if tokenizer.vocab_size > cfg.vocab_size:
+        raise CheckpointMismatchError(
+            "tokenizer", config=[f"vocab_size (tokenizer {tokenizer.vocab_size} > model "
+                                 f"{cfg.vocab_size})"])
