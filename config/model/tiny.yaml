@@ -11,7 +11,7 @@ tactile:
   force_scale_n: 25.0
   vtp_checkpoint: null
 backbone: {width: 32, depth: 2, mlp_dim: 64, num_heads: 2, num_kv_heads: 1, head_dim: 16}
-expert: {width: 24, depth: 2, mlp_dim: 48, num_heads: 2, num_kv_heads: 1, head_dim: 16}
+expert: {width: 64, depth: 2, mlp_dim: 128, num_heads: 2, num_kv_heads: 1, head_dim: 16}  # wider than the 34 active action dims
 vocab_size: 515                  # the built-in tokenizer
 max_token_len: 128
 state_bins: 256
