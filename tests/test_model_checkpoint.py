@@ -1,0 +1,176 @@
+"""Checkpoint directories: exact round trip, mismatches named, tokenizers, presets and config."""
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+import torch
+import yaml
+from safetensors.torch import load_file, save_file
+
+from model_fixtures import observation, raw_observation, tiny_model
+from star_policy.model import presets
+from star_policy.model.checkpoint import WEIGHTS, load_checkpoint, save_checkpoint
+from star_policy.model.config import ConfigError, load_config
+from star_policy.model.errors import CheckpointMismatchError
+from star_policy.model.normalization import NormStats, VectorStats
+from star_policy.model.policy import VTLAPolicy
+from star_policy.model.tokenizer import (BuiltinTokenizer, PromptEncoder, SentencePieceTokenizer,
+                                         discretize_state, prompt_text)
+
+
+def _stats(seed: int = 0) -> NormStats:
+    rng = np.random.default_rng(seed)
+    data = np.zeros((500, 64))
+    data[:, :34] = rng.normal(size=(500, 34)) * rng.uniform(0.1, 2.0, 34)
+    return NormStats(VectorStats.from_data(data), VectorStats.from_data(data * 0.5))
+
+
+def test_round_trip_is_exact(tmp_path):
+    model = tiny_model()
+    stats = _stats()
+    save_checkpoint(tmp_path, model, stats, BuiltinTokenizer())
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "config.yaml", "model.safetensors", "norm_stats.json", "tokenizer.json"]
+    ckpt = load_checkpoint(tmp_path, expected_config=model.cfg)
+    assert ckpt.model.cfg == model.cfg
+    saved, loaded = model.state_dict(), ckpt.model.state_dict()
+    assert saved.keys() == loaded.keys()
+    assert all(torch.equal(saved[k], loaded[k]) for k in saved)
+    for field in ("mean", "std", "q01", "q99"):
+        np.testing.assert_array_equal(getattr(ckpt.norm_stats.action, field),
+                                      getattr(stats.action, field))
+    obs = observation(model.cfg, batch=1)
+    assert torch.equal(model.sample_actions(obs, seed=0), ckpt.model.sample_actions(obs, seed=0))
+    raw = raw_observation(np.random.default_rng(0))
+    a = VTLAPolicy(model, BuiltinTokenizer(), stats).infer(raw.images, raw.tactile_images,
+                                                           raw.state, raw.instruction, seed=1)
+    b = VTLAPolicy.from_checkpoint(tmp_path).infer(raw.images, raw.tactile_images, raw.state,
+                                                   raw.instruction, seed=1)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_bf16_round_trip(tmp_path):
+    model = tiny_model().to(torch.bfloat16)
+    save_checkpoint(tmp_path, model, NormStats.identity(), BuiltinTokenizer())
+    assert load_checkpoint(tmp_path).model.dtype == torch.bfloat16
+    assert load_checkpoint(tmp_path, dtype=torch.float32).model.dtype == torch.float32
+
+
+def test_mismatched_weights_name_the_keys(tmp_path):
+    save_checkpoint(tmp_path, tiny_model(), NormStats.identity(), BuiltinTokenizer())
+    config_file = tmp_path / "config.yaml"
+    cfg = yaml.safe_load(config_file.read_text())
+    cfg["backbone"]["mlp_dim"] = 96                      # the weights were trained with 64
+    config_file.write_text(yaml.safe_dump(cfg))
+    with pytest.raises(CheckpointMismatchError, match=r"decoder\.vlm\.0\.gate_up\.weight") as err:
+        load_checkpoint(tmp_path)
+    assert len(err.value.shapes) == 2 * 2 and not err.value.missing   # gate_up + down, 2 layers
+
+    cfg["backbone"]["mlp_dim"] = 64
+    config_file.write_text(yaml.safe_dump(cfg))
+    state = load_file(str(tmp_path / WEIGHTS))
+    del state["action_out.bias"]
+    state["extra.weight"] = torch.zeros(1)
+    save_file(state, str(tmp_path / WEIGHTS))
+    with pytest.raises(CheckpointMismatchError) as err:
+        load_checkpoint(tmp_path)
+    assert err.value.missing == ["action_out.bias"] and err.value.unexpected == ["extra.weight"]
+
+
+def test_expected_config_differences_are_listed(tmp_path):
+    save_checkpoint(tmp_path, tiny_model(), NormStats.identity(), BuiltinTokenizer())
+    wanted = load_config("tiny", ablation="dftp")
+    with pytest.raises(CheckpointMismatchError, match="recipe.future_tactile"):
+        load_checkpoint(tmp_path, expected_config=wanted)
+
+
+def test_tokenizer_must_fit_the_embedding(tmp_path):
+    model = tiny_model()
+    with pytest.raises(CheckpointMismatchError, match="vocab_size"):
+        save_checkpoint(tmp_path, model, NormStats.identity(), BuiltinTokenizer(num_bins=1000))
+
+
+def test_builtin_tokenizer_and_the_prompt():
+    tok = BuiltinTokenizer()
+    text = prompt_text("Pick_up the cup\n", np.array([0, 17, 255, 128]))
+    assert text == "Task: Pick up the cup, State: 0 17 255 128;\nAction: "
+    ids = tok.encode(text)
+    assert tok.decode(ids) == text
+    assert len(ids) == len(text) - len(" 0 17 255 128") + 4        # one token per state bin
+    for odd in ["héllo 256 007 1234 12a", " 0", "x 300 12"]:
+        assert tok.decode(tok.encode(odd)) == odd
+    state = np.zeros(64)
+    state[:3] = [-1.0, 1.0, 0.999]
+    bins = discretize_state(state)
+    assert bins[0] == 0 and bins[1] == 255 and bins[2] == 255 and bins[3] == 128
+    tokens, mask = PromptEncoder(tok, 128)("open the box", state)
+    assert tokens.shape == mask.shape == (128,) and tokens[0] == tok.bos_id
+    assert mask.sum() == 1 + len(tok.encode(prompt_text("open the box", bins)))
+    assert not tokens[~mask].any()
+
+
+def _train_sentencepiece(path) -> None:
+    """A 300-piece SentencePiece model trained here, on prompts with random words (no download)."""
+    import sentencepiece
+
+    rng = np.random.default_rng(0)
+    letters = np.array(list("abcdefghijklmnopqrstuvwxyz"))
+    words = ["".join(rng.choice(letters, rng.integers(2, 9))) for _ in range(400)]
+    lines = [prompt_text(" ".join(rng.choice(words, 6)), rng.integers(0, 256, 64)).strip()
+             for _ in range(300)]
+    model = io.BytesIO()
+    sentencepiece.SentencePieceTrainer.train(
+        sentence_iterator=iter(lines), model_writer=model, vocab_size=300, model_type="unigram",
+        bos_id=1, eos_id=2, pad_id=0, unk_id=3, split_digits=True, minloglevel=2,
+        normalization_rule_name="identity", remove_extra_whitespaces=False)   # keep "\n", like Gemma
+    path.write_bytes(model.getvalue())
+
+
+def test_sentencepiece_tokenizer_in_a_checkpoint(tmp_path):
+    sp_file = tmp_path / "spm.model"
+    _train_sentencepiece(sp_file)
+    tok = SentencePieceTokenizer(sp_file)
+    assert tok.vocab_size == 300 and tok.bos_id == 1
+    text = prompt_text("flip the earbud", np.arange(64))
+    assert tok.decode(tok.encode(text)) == text
+    model = tiny_model(max_token_len=350)     # digits are single pieces here, as in Gemma's
+    with pytest.raises(CheckpointMismatchError, match="vocab_size"):
+        save_checkpoint(tmp_path / "small", tiny_model(vocab_size=200), NormStats.identity(), tok)
+    save_checkpoint(tmp_path / "ckpt", model, NormStats.identity(), tok)
+    assert (tmp_path / "ckpt" / "tokenizer.model").is_file()
+    policy = VTLAPolicy.from_checkpoint(tmp_path / "ckpt")
+    raw = raw_observation(np.random.default_rng(0), instruction="flip the earbud")
+    actions = policy.infer(raw.images, raw.tactile_images, raw.state, raw.instruction, seed=0)
+    assert actions.shape == (50, 64) and np.isfinite(actions).all()
+    with pytest.raises(FileNotFoundError):
+        SentencePieceTokenizer(tmp_path / "missing.model")
+
+
+def test_presets_and_the_paper_preset_on_the_meta_device(capsys):
+    paper = load_config("paper")
+    assert paper.num_tokens == 1562
+    assert (paper.vision.tokens_per_view, paper.tactile.patches_per_hand) == (256, 196)
+    assert len(paper.vision.cameras) * 256 + 2 * 197 + 350 + 50 == paper.num_tokens
+    counts = presets.parameter_counts("paper")
+    assert 3.3e9 < counts["total"] < 3.6e9          # pi0.5 (~3.3 B) + tactile ViT-B + heads
+    assert 0.39e9 < counts["image_encoder"] < 0.42e9  # SigLIP So400m/14
+    assert presets.main(["paper"]) == 0
+    assert "paper: 3," in capsys.readouterr().out
+    assert load_config("cpu").backbone.depth == load_config("cpu").expert.depth
+
+
+def test_bad_configs_are_refused():
+    with pytest.raises(ConfigError, match="unknown config keys"):
+        load_config("tiny", overrides={"backbone": {"widht": 3}})
+    with pytest.raises(ConfigError, match="num_heads"):
+        load_config("tiny", overrides={"expert": {"num_heads": 4}})
+    with pytest.raises(ConfigError, match="future_tactile"):
+        load_config("tiny", overrides={"recipe": {"future_tactile": "often"}})
+    with pytest.raises(ConfigError, match="use_tactile"):
+        load_config("tiny", overrides={"recipe": {"use_tactile": False}})
+    with pytest.raises(ConfigError, match="unknown ablation"):
+        load_config("tiny", ablation="wo_everything")
+    with pytest.raises(ConfigError, match="unknown model preset"):
+        load_config("huge")
