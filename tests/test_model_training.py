@@ -36,6 +36,7 @@ def _future_forces(batch: int, seed: int = 0) -> torch.Tensor:
     return torch.from_numpy(np.stack([contact_forces(rng, batch, 0.3) for _ in range(50)], axis=2))
 
 
+@pytest.mark.slow
 def test_tiny_overfits_one_batch():
     """A fixed batch (observations, actions, noise, times, future touch) is memorised."""
     torch.manual_seed(0)
