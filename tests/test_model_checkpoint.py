@@ -17,7 +17,7 @@ from star_policy.model.errors import CheckpointMismatchError
 from star_policy.model.normalization import NormStats, VectorStats
 from star_policy.model.policy import VTLAPolicy
 from star_policy.model.tokenizer import (BuiltinTokenizer, PromptEncoder, SentencePieceTokenizer,
-                                         discretize_state, prompt_text)
+                                         discretize_state, make_tokenizer, prompt_text)
 
 
 def _stats(seed: int = 0) -> NormStats:
@@ -131,7 +131,8 @@ def _train_sentencepiece(path) -> None:
 def test_sentencepiece_tokenizer_in_a_checkpoint(tmp_path):
     sp_file = tmp_path / "spm.model"
     _train_sentencepiece(sp_file)
-    tok = SentencePieceTokenizer(sp_file)
+    tok = make_tokenizer(sp_file)
+    assert isinstance(tok, SentencePieceTokenizer) and isinstance(make_tokenizer(), BuiltinTokenizer)
     assert tok.vocab_size == 300 and tok.bos_id == 1
     text = prompt_text("flip the earbud", np.arange(64))
     assert tok.decode(tok.encode(text)) == text

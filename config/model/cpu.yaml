@@ -1,5 +1,5 @@
 # CPU-deployable default: every part of the paper's design, sized so one 50-step chunk (prefix +
-# 10 cached Euler steps, full contact) takes ~70 ms on 2 idle cores (goal <= 150 ms; bench/model.py).
+# 10 cached Euler steps, full contact) took ~70 ms on 2 shared cores (goal <= 150 ms; bench/model.py).
 name: cpu
 vision:
   image_size: 224

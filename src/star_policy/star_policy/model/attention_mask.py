@@ -51,9 +51,11 @@ class Tokens:
                 hand: int = NO_HAND) -> "Tokens":
         """A run of same-kind tokens; positions are filled in by :meth:`concat`."""
         b, n = embeddings.shape[:2]
-        full = lambda value: torch.full((b, n), int(value), dtype=torch.long,  # noqa: E731
-                                        device=embeddings.device)
-        return Tokens(embeddings, full(kind), full(hand), full(0), valid.expand(b, n))
+
+        def filled(value: int) -> torch.Tensor:
+            return torch.full((b, n), int(value), dtype=torch.long, device=embeddings.device)
+
+        return Tokens(embeddings, filled(kind), filled(hand), filled(0), valid.expand(b, n))
 
     @staticmethod
     def concat(segments: list["Tokens"], start: torch.Tensor | int = 0) -> "Tokens":
@@ -82,9 +84,10 @@ class Tokens:
         """
         count = int(self.valid.sum(dim=1).max())
         order = torch.argsort((~self.valid).to(torch.int8), dim=1, stable=True)[:, :count]
-        take = lambda t: torch.gather(t, 1, order)  # noqa: E731
-        emb = torch.gather(self.embeddings, 1, order[..., None].expand(-1, -1, self.embeddings.shape[-1]))
-        return Tokens(emb, take(self.kind), take(self.hand), take(self.positions), take(self.valid))
+        emb = torch.gather(self.embeddings, 1,
+                           order[..., None].expand(-1, -1, self.embeddings.shape[-1]))
+        return Tokens(emb, *(torch.gather(t, 1, order)
+                             for t in (self.kind, self.hand, self.positions, self.valid)))
 
 
 def allowed_keys(queries: Tokens, keys: Tokens) -> torch.Tensor:

@@ -118,6 +118,13 @@ def load_tokenizer(directory: str | Path) -> Tokenizer:
     raise ValueError(f"{directory / TOKENIZER_JSON}: unknown tokenizer kind {spec.get('kind')!r}")
 
 
+def make_tokenizer(sentencepiece_model: str | Path | None = None, num_bins: int = 256) -> Tokenizer:
+    """The tokenizer for a new model: a SentencePiece file (e.g. PaliGemma's) if given, else built-in."""
+    if sentencepiece_model:
+        return SentencePieceTokenizer(sentencepiece_model)
+    return BuiltinTokenizer(num_bins)
+
+
 def _write_json(path: Path, data: dict) -> None:
     path.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
 
