@@ -132,7 +132,7 @@ def test_mask_tactile_at_inference_ignores_touch():
 def test_vtp_initialisation(tmp_path):
     source = tiny_model(seed=1)
     path = tmp_path / "vtp.safetensors"
-    save_vtp_weights(source.tactile_encoder, path)
+    save_vtp_weights(source.tactile_encoder.vit, path)
     model = VTLAModel(load_config("tiny", overrides={
         "recipe": {"vtp_init": True}, "tactile": {"vtp_checkpoint": str(path)}}))
     before = model.tactile_encoder.global_tokens.detach().clone()

@@ -254,7 +254,7 @@ def merge(base: dict[str, Any], overlay: dict[str, Any]) -> dict[str, Any]:
 
 def ablation_names() -> list[str]:
     """Names of the ablation overlays in config/model/ablations.yaml."""
-    return sorted(_read_yaml(config_path("model", "ablations.yaml")))
+    return sorted(read_yaml(config_path("model", "ablations.yaml")))
 
 
 def load_config(preset: str | Path = DEFAULT_PRESET, *, ablation: str | None = None,
@@ -265,9 +265,9 @@ def load_config(preset: str | Path = DEFAULT_PRESET, *, ablation: str | None = N
         if str(preset) not in PRESETS:
             raise ConfigError(f"unknown model preset {preset!r}; presets: {list(PRESETS)}")
         path = config_path("model", f"{preset}.yaml")
-    data = _read_yaml(path)
+    data = read_yaml(path)
     if ablation is not None:
-        table = _read_yaml(config_path("model", "ablations.yaml"))
+        table = read_yaml(config_path("model", "ablations.yaml"))
         if ablation not in table:
             raise ConfigError(f"unknown ablation {ablation!r}; ablations: {sorted(table)}")
         data = merge(data, table[ablation])
@@ -277,7 +277,7 @@ def load_config(preset: str | Path = DEFAULT_PRESET, *, ablation: str | None = N
     return ModelConfig.from_dict(data)
 
 
-def _read_yaml(path: Path) -> dict[str, Any]:
+def read_yaml(path: Path) -> dict[str, Any]:
     with open(path, encoding="utf-8") as handle:
         data = yaml.safe_load(handle)
     if not isinstance(data, dict):

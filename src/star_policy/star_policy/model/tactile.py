@@ -33,9 +33,7 @@ class TactileEncoder(nn.Module):
         self.vit = ViTEncoder(cfg.encoder)
         grid = cfg.image_size // cfg.encoder.patch_size
         self.register_buffer("pos_embed", sincos_2d(grid, width)[None], persistent=False)
-        channel_scale = torch.ones(3)
-        channel_scale[FORCE_CHANNEL] = 1.0 / cfg.force_scale_n
-        self.register_buffer("channel_scale", channel_scale, persistent=False)
+        self.register_buffer("channel_scale", channel_scale(cfg), persistent=False)
         self.global_tokens = (nn.Parameter(torch.randn(NUM_HANDS, width) * 0.02)
                               if global_token else None)
         hidden = cfg.projector_hidden or out_width
@@ -45,7 +43,7 @@ class TactileEncoder(nn.Module):
     def forward(self, tactile: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor]:
         b = tactile.shape[0]
         dtype = self.vit.patch_embed.weight.dtype
-        images = (tactile * self.channel_scale).permute(0, 1, 4, 2, 3).flatten(0, 1).to(dtype)
+        images = to_pixels(tactile.flatten(0, 1), self.channel_scale).to(dtype)
         tokens = self.vit.patchify(images) + self.pos_embed.to(dtype)
         if self.global_tokens is not None:
             hands = self.global_tokens[None].expand(b, -1, -1).reshape(b * NUM_HANDS, 1, -1)
@@ -55,17 +53,32 @@ class TactileEncoder(nn.Module):
             return None, out
         return out[:, :, 0], out[:, :, 1:]
 
-    # -- VTP initialisation ---------------------------------------------------------------------
     def vtp_state_dict(self) -> dict[str, torch.Tensor]:
         """The weights VTP pretrains: the ViT (patch embedding, blocks, final norm)."""
-        return {f"vit.{k}": v for k, v in self.vit.state_dict().items()}
+        return vtp_state_dict(self.vit)
 
 
-def save_vtp_weights(encoder: TactileEncoder, path: str | Path) -> None:
-    """Write the encoder's VTP-pretrainable weights to a safetensors file."""
-    tensors = {k: v.detach().to("cpu").contiguous() for k, v in encoder.vtp_state_dict().items()}
-    save_file(tensors, str(path), metadata={"format": "star-vtp-tactile-encoder",
-                                            "config": repr(encoder.cfg.encoder)})
+def channel_scale(cfg: TactileConfig) -> torch.Tensor:
+    """(3,) per-channel input scale: presence and contact as they are, force / ``force_scale_n``."""
+    scale = torch.ones(3)
+    scale[FORCE_CHANNEL] = 1.0 / cfg.force_scale_n
+    return scale
+
+
+def to_pixels(tactile: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+    """(N, H, W, 3) tactile images -> (N, 3, H, W) encoder input, channels scaled."""
+    return (tactile * scale).permute(0, 3, 1, 2)
+
+
+def vtp_state_dict(vit: ViTEncoder) -> dict[str, torch.Tensor]:
+    """A tactile ViT's weights under the key names of a VTP checkpoint file."""
+    return {f"vit.{k}": v for k, v in vit.state_dict().items()}
+
+
+def save_vtp_weights(vit: ViTEncoder, path: str | Path) -> None:
+    """Write a (VTP-pretrained) tactile ViT to a safetensors file that :func:`load_vtp_weights` reads."""
+    tensors = {k: v.detach().to("cpu").contiguous() for k, v in vtp_state_dict(vit).items()}
+    save_file(tensors, str(path), metadata={"format": "star-vtp-tactile-encoder"})
 
 
 def load_vtp_weights(encoder: TactileEncoder, path: str | Path) -> None:
