@@ -174,8 +174,7 @@ class VTLAModel(nn.Module):
         """Action tokens (positions from ``start``) and the time condition of the expert's adaRMS."""
         emb = self.action_in(noisy_actions.to(self.dtype))
         cond = self.time_mlp(time_embedding(tau, self.cfg.expert.width).to(self.dtype))
-        valid = torch.ones(emb.shape[:2], dtype=torch.bool, device=emb.device)
-        return Tokens.concat([Tokens.segment(emb, TokenKind.ACTION, valid)], start=start), cond
+        return _action_tokens(emb, start), cond
 
     # -- velocity -------------------------------------------------------------------------------
     def _joint(self, prefix: Tokens, noisy_actions: torch.Tensor, tau: torch.Tensor):
@@ -201,11 +200,16 @@ class VTLAModel(nn.Module):
                         mask: AttentionMask | None = None) -> torch.Tensor:
         """The flow velocity (B, H, 64) from the action suffix alone, against the prefix cache."""
         suffix, cond = self.embed_suffix(noisy_actions, tau, cache.suffix_start)
-        if mask is None:
-            mask = build_mask(suffix, Tokens.cat(cache.tokens, suffix.bookkeeping()), self.dtype)
+        mask = self.suffix_mask(cache) if mask is None else mask
         _, suffix_out, _ = self.decoder(None, suffix.embeddings, mask, suffix.positions, cond,
                                         cache=cache.kv)
         return self._velocity(suffix_out)
+
+    def suffix_mask(self, cache: PrefixCache) -> AttentionMask:
+        """The mask of the action tokens over the cached prefix and themselves (same every step)."""
+        b, h = cache.tokens.kind.shape[0], self.cfg.action_horizon
+        suffix = _action_tokens(torch.empty(b, h, 0, device=self.device), cache.suffix_start)
+        return build_mask(suffix, Tokens.cat(cache.tokens, suffix), self.dtype)
 
     # -- training -------------------------------------------------------------------------------
     def compute_loss(self, obs: Observation, actions: torch.Tensor,
@@ -242,7 +246,8 @@ class VTLAModel(nn.Module):
             steps = torch.as_tensor(c.recipe.future_steps, device=self.device) - 1
             target_patches = self.force_targets(future_tactile_forces[:, :, steps])
             patch_tokens = prefix_out[:, prefix.kind[0] == TokenKind.TACTILE_PATCH]
-            predicted = self.future_tactile(patch_tokens.reshape(b, NUM_HANDS, -1, patch_tokens.shape[-1]))
+            predicted = self.future_tactile(patch_tokens.reshape(b, NUM_HANDS, -1,
+                                                                 patch_tokens.shape[-1]))
             tactile = self.force_targets.loss(predicted, target_patches)
             out["future_tactile"] = tactile
             out["loss"] = flow + c.recipe.future_tactile_weight * tactile
@@ -287,10 +292,13 @@ class VTLAModel(nn.Module):
         if compact_prefix:
             prefix = prefix.select_valid()
         cache = self.encode_prefix(prefix, suffix_start=start)
-        suffix_tokens, _ = self.embed_suffix(x, times[0], start)
-        mask = build_mask(suffix_tokens, Tokens.cat(cache.tokens, suffix_tokens.bookkeeping()),
-                          self.dtype)
+        mask = self.suffix_mask(cache)
         for tau in times:
             x = x + dt * self.velocity_cached(cache, x, tau, mask)
         return x
 
+
+def _action_tokens(embeddings: torch.Tensor, start: int) -> Tokens:
+    """The action suffix: all valid, positions from ``start`` (after the dense prefix)."""
+    valid = torch.ones(embeddings.shape[:2], dtype=torch.bool, device=embeddings.device)
+    return Tokens.concat([Tokens.segment(embeddings, TokenKind.ACTION, valid)], start=start)
