@@ -7,6 +7,9 @@ Convention: tau = 0 is pure noise, tau = 1 the data.
   (defaults alpha = 1.5, beta = 1, s = 0.999), i.e. ``p(tau) = Beta((s - tau) / s; alpha, beta)``.
   It puts more weight on noisy times (small tau) and never samples tau > s;
 * inference: forward Euler from tau = 0 to 1 in ``num_steps`` steps of ``1 / num_steps``.
+
+openpi writes time the other way round (``t = 1 - tau``, 1 = noise, target ``eps - a``); weights
+ported from a pi0.5 checkpoint must see ``1 - tau`` in their time embedding.
 """
 from __future__ import annotations
 
