@@ -176,7 +176,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
     load = os.getloadavg()
-    print(f"CPU: {os.cpu_count()} cores, torch {torch.__version__}, load average before "
+    print(f"CPU: {os.cpu_count()} cores, torch {torch.__version__}, OMP_WAIT_POLICY="
+          f"{os.environ.get('OMP_WAIT_POLICY', 'unset (spinning)')}, load average before "
           f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f} (shared machine: other jobs slow this down)")
     if args.only in (None, "latency"):
         bench_latency(args.repeats)

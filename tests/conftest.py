@@ -9,6 +9,9 @@ import pytest
 from star_msgs_py.runtime import claim_domain_id, force_localhost_discovery
 
 force_localhost_discovery()
+# OpenMP threads that spin-wait make torch 10-20x slower when the cores are shared (measured on
+# this 2-core machine under load); passive waiting must be set before torch is imported.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 os.environ.setdefault("MUJOCO_GL", "egl")
 DOMAIN_ID = claim_domain_id()
 
