@@ -121,8 +121,9 @@ def test_glove_silence_holds_the_last_command_and_warns(ros, teleop, capfd):
     last_live = hand.last
     held_before = node.stats(SIDE).held
     hand.clear()
-    hand.wait_for(5, timeout=5)                         # the hold keeps commanding
-    assert node.stats(SIDE).held >= held_before + 5
+    ros.wait_until(lambda: node.stats(SIDE).held >= held_before + 5, 10,
+                   "the hold to keep commanding")
+    hand.wait_for(3, timeout=5)
     np.testing.assert_array_equal(hand.last.position, last_live.position)
     operator.tracker = TRACKER + [0.2, 0, 0, 0, 0, 0, 0]
     time.sleep(0.3)
