@@ -14,6 +14,9 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 # 3 MB frame whole (the default 512 KB one makes Fast DDS fragment it over UDP and lose about
 # half the frames best-effort); UDP restricted to loopback. A profile set by the user wins.
 export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_star_root/config/fastdds_large_data.xml}"
+# OpenMP threads that sleep instead of spinning when idle: on cores shared with DDS, rendering
+# and other nodes, torch's default spin-wait made a policy chunk ~7x slower (bench/model.py).
+export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-PASSIVE}"
 # Offscreen MuJoCo rendering (software EGL on CPU machines).
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 export PYOPENGL_PLATFORM="${PYOPENGL_PLATFORM:-egl}"

@@ -42,6 +42,19 @@ def claim_domain_id(first: int = 20, last: int = 99) -> int:
     raise RuntimeError(f"every ROS_DOMAIN_ID in {first}..{last} is claimed by another process")
 
 
+def shutdown_executor(executor, timeout_sec: float = 1.0) -> None:
+    """Shut an executor down and wait until no callback of it runs any more.
+
+    rclpy 7.1's ``MultiThreadedExecutor.shutdown`` returns while its thread pool still runs
+    queued callbacks (which then touch destroyed nodes); so the pool is drained here too,
+    cancelling callbacks that have not started.
+    """
+    executor.shutdown(timeout_sec=timeout_sec)
+    pool = getattr(executor, "_executor", None)
+    if pool is not None:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
 class SpinThread:
     """Spin nodes in a background executor thread; ``stop()`` (or leaving the ``with``) joins it.
 
@@ -77,7 +90,7 @@ class SpinThread:
         self._stopping.set()
         if self._thread.is_alive():
             self._thread.join(timeout=5.0)
-        self.executor.shutdown(timeout_sec=1.0)
+        shutdown_executor(self.executor, timeout_sec=1.0)
 
     def __enter__(self) -> "SpinThread":
         return self.start()
@@ -117,7 +130,7 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        executor.shutdown(timeout_sec=2.0)
+        shutdown_executor(executor, timeout_sec=2.0)
         for node in nodes:
             node.destroy_node()
         if rclpy.ok():
