@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Create or refresh .venv from requirements.txt and install the four packages editable.
+# Create or refresh .venv from requirements-ros.txt + requirements.txt and install the four
+# packages editable.
 # Idempotent: does nothing when the requirements and package manifests are unchanged.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
@@ -9,7 +10,7 @@ venv="$root/.venv"
 packages=(src/star_msgs_py src/star_teleop src/star_sim_bridge src/star_policy)
 
 stamp_inputs() {
-  cat requirements.txt
+  cat requirements-ros.txt requirements.txt
   for p in "${packages[@]}"; do cat "$p/setup.py" "$p/setup.cfg" "$p/package.xml"; done
 }
 want="$(stamp_inputs | sha256sum | cut -d' ' -f1)"
@@ -24,7 +25,7 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 echo "[setup] installing pinned requirements into $venv"
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check setuptools==79.0.1
-"$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r requirements.txt
+"$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r requirements-ros.txt -r requirements.txt
 for p in "${packages[@]}"; do
   "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e "$p"
 done

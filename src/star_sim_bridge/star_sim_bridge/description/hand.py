@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from star_msgs_py import rotations
 from star_msgs_py.contract import HAND_ACTUATED_JOINTS, SIDES, hand_frame
 from star_msgs_py.paths import config_path
 from star_msgs_py.taxels import Region, TaxelLayout
@@ -26,6 +27,16 @@ _MIRROR = np.diag([1.0, -1.0, 1.0])
 
 def _fmt(values) -> str:
     return " ".join(f"{float(v):.6g}" for v in np.atleast_1d(values))
+
+
+def _axis_rotation(axis: int, angle: float) -> np.ndarray:
+    """Rotation matrix about the x (0), y (1) or z (2) axis."""
+    c, s = math.cos(angle), math.sin(angle)
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    r = np.eye(3)
+    r[i, i] = r[j, j] = c
+    r[i, j], r[j, i] = -s, s
+    return r
 
 
 def _box_inertia(mass: float, size: np.ndarray) -> np.ndarray:
@@ -70,10 +81,11 @@ class HandBuilder:
         a = np.asarray(a, dtype=float)
         return _fmt(-_MIRROR @ a if self.mirror else a)
 
-    def quat_about_x(self, angle: float) -> str:
-        """MJCF quaternion (w x y z) of a rotation about x; mirrored: the opposite angle."""
-        angle = -angle if self.mirror else angle
-        return _fmt([math.cos(angle / 2), math.sin(angle / 2), 0.0, 0.0])
+    def quat(self, rotation: np.ndarray) -> str:
+        """MJCF quaternion (w x y z) of a right-hand body rotation; mirrored: M R M."""
+        r = _MIRROR @ rotation @ _MIRROR if self.mirror else rotation
+        xyzw = rotations.from_matrix(r)
+        return _fmt([xyzw[3], *xyzw[:3]])
 
     # -- elements -----------------------------------------------------------------------------
     def body(self, parent: ET.Element, local: str, pos, mass: float, size, **attrs) -> ET.Element:
@@ -203,12 +215,17 @@ class HandBuilder:
         t = self.spec["thumb"]
         ranges = self.spec["actuated"]
         size = np.array([t["thickness"], t["width"], 0.0])
-        tilt = -math.radians(t["direction_deg"])
-        base = self.body(palm, "thumb_base", t["base"], 0.02, [0.02, 0.02, 0.02],
-                         quat=self.quat_about_x(tilt))
+        # Opposition: the roll turns the whole thumb about the palm's long axis (hand z), from
+        # beside the palm (pad facing out of the palm) to in front of it (pad facing the fingers).
+        base = self.body(palm, "thumb_base", t["base"], 0.02, [0.02, 0.02, 0.02])
         self.joint(base, "thumb_cmc_roll", [0, 0, -1], ranges["thumb_cmc_roll"])
+        # Rest direction: tilted from +z toward +y (thumb side), then toward +x (in front of the palm).
+        tilt = _axis_rotation(0, -math.radians(t["direction_deg"]))
+        palmar = _axis_rotation(1, math.radians(t.get("palmar_deg", 0.0)))
+        # and twisted about its own axis so the pad faces the fingertips in a pinch.
+        twist = _axis_rotation(2, math.radians(t.get("twist_deg", 0.0)))
         metacarpal = self.body(base, "thumb_metacarpal", [0, 0, 0], t["mass"],
-                               size + [0, 0, t["metacarpal"]])
+                               size + [0, 0, t["metacarpal"]], quat=self.quat(tilt @ palmar @ twist))
         self.joint(metacarpal, "thumb_cmc_yaw", [1, 0, 0], ranges["thumb_cmc_yaw"])
         self.link_geom(metacarpal, "thumb_metacarpal_geom", size[:2], t["metacarpal"])
         proximal = self.body(metacarpal, "thumb_proximal", [0, 0, t["metacarpal"]], t["mass"],
