@@ -55,6 +55,28 @@ def shutdown_executor(executor, timeout_sec: float = 1.0) -> None:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
+def topic_parameter(node, key: str) -> str:
+    """Topic name of contract key ``key`` for ``node``: parameter ``topics.<key>`` ('/' -> '.',
+    e.g. ``topics.left_hand.tactile``), defaulting to the contract's name. Every node remaps its
+    topics this one way."""
+    from .contract import topic
+
+    return _name_parameter(node, "topics." + key.replace("/", "."), topic(key).name)
+
+
+def service_parameter(node, key: str) -> str:
+    """Service name of contract key ``key``: parameter ``services.<key>`` ('/' -> '.')."""
+    from .contract import SERVICES
+
+    return _name_parameter(node, "services." + key.replace("/", "."), SERVICES[key].name)
+
+
+def _name_parameter(node, param: str, default: str) -> str:
+    if not node.has_parameter(param):
+        node.declare_parameter(param, default)
+    return node.get_parameter(param).value
+
+
 class SpinThread:
     """Spin nodes in a background executor thread; ``stop()`` (or leaving the ``with``) joins it.
 

@@ -27,7 +27,7 @@ from star_msgs_py.image_codec import camera_info, encode_image
 from star_msgs_py.joint_codec import encode_joint_state, joint_index
 from star_msgs_py.pose_codec import decode_pose, decode_twist, encode_pose
 from star_msgs_py.qos import qos_for
-from star_msgs_py.runtime import node_main
+from star_msgs_py.runtime import node_main, service_parameter, topic_parameter
 from star_msgs_py.stamps import ns_to_stamp
 from star_msgs_py.tactile_codec import encode_tactile
 
@@ -71,7 +71,8 @@ class SimNode(Node):
                             lambda msg, s=side: self._on_joint_command(s, msg))
         self._subscribe("cmd_vel", self._on_cmd_vel)
         reset = contract.SERVICES["sim/reset"]
-        self.create_service(contract.service_class(reset.srv_type), reset.name, self._on_reset)
+        self.create_service(contract.service_class(reset.srv_type),
+                            service_parameter(self, "sim/reset"), self._on_reset)
         self.add_on_set_parameters_callback(self._on_parameters)
         self.rejected: Counter[str] = Counter()   # commands rejected per topic (logs throttle)
         self.published: Counter[str] = Counter()  # messages sent per contract topic key
@@ -81,7 +82,7 @@ class SimNode(Node):
             f"cameras at {'native size' if not width else f'{width}x{height}'}")
 
     def _topic_name(self, key: str) -> str:
-        return self.declare_parameter(f"topics.{key.replace('/', '.')}", contract.topic(key).name).value
+        return topic_parameter(self, key)
 
     def _subscribe(self, key: str, callback) -> None:
         spec = contract.topic(key)

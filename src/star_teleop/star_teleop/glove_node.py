@@ -24,7 +24,7 @@ from star_msgs_py.contract import BASE_FRAME, SERVICES, SIDES, hand_joint_names,
 from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
 from star_msgs_py.pose_codec import decode_pose, encode_pose
 from star_msgs_py.qos import qos_for, subscriber_qos
-from star_msgs_py.runtime import node_main
+from star_msgs_py.runtime import node_main, service_parameter, topic_parameter
 from star_msgs_py.stamps import stamp_to_ns
 
 from .arm_teleop import ArmClutch
@@ -142,7 +142,7 @@ class GloveTeleopNode(Node):
         self.episode_clients = {}
         for action, key in _EPISODE_SERVICE.items():
             spec = SERVICES[key]
-            name = self.declare_parameter(f"service.{key.replace('/', '_')}", spec.name).value
+            name = service_parameter(self, key)
             self.episode_clients[action] = self.create_client(service_class(spec.srv_type), name)
         self.create_timer(1.0 / self.config.node.hold_rate_hz, self._watchdog,
                           callback_group=MutuallyExclusiveCallbackGroup())
@@ -153,11 +153,8 @@ class GloveTeleopNode(Node):
                                f"{self.config.paddle.buttons['engage']} to engage")
 
     def topic_name(self, key: str) -> str:
-        """The topic of contract key ``key``, overridable by parameter ``topic.<key>``."""
-        param = "topic." + key.replace("/", "_")
-        if not self.has_parameter(param):
-            self.declare_parameter(param, topic(key).name)
-        return self.get_parameter(param).value
+        """The topic of contract key ``key`` (remappable by parameter ``topics.<key>``)."""
+        return topic_parameter(self, key)
 
     @property
     def engaged(self) -> bool:

@@ -18,7 +18,7 @@ from std_msgs.msg import String
 
 from star_msgs_py.contract import SERVICES, message_class, service_class, topic
 from star_msgs_py.qos import subscriber_qos
-from star_msgs_py.runtime import node_main
+from star_msgs_py.runtime import node_main, service_parameter, topic_parameter
 
 from .recording import rosbag2_format as rb
 from .recording.episode_metadata import EpisodeInfo
@@ -69,7 +69,8 @@ class RecorderNode(Node):
             qos = QoSProfile(history=qos.history, depth=self.settings.subscription_depth,
                              reliability=qos.reliability, durability=qos.durability)
             sub = self.create_subscription(
-                message_class(spec.msg_type), spec.name, self._callback(index), qos, raw=True,
+                message_class(spec.msg_type), topic_parameter(self, key), self._callback(index), qos,
+                raw=True,
                 callback_group=sub_group)
             self._subscriptions_by_index.append(sub)
             topics.append(RecordedTopic(sub.topic_name, message_definition(spec.msg_type),
@@ -82,7 +83,7 @@ class RecorderNode(Node):
         for key, handler in (("recorder/start", self._start), ("recorder/stop", self._stop),
                              ("recorder/discard", self._discard)):
             spec = SERVICES[key]
-            self.create_service(service_class(spec.srv_type), spec.name, handler,
+            self.create_service(service_class(spec.srv_type), service_parameter(self, key), handler,
                                 callback_group=service_group)
         self.create_timer(1.0, self._refresh_graph, callback_group=service_group)
         self._warn_unfinished()

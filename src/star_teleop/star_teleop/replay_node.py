@@ -22,7 +22,7 @@ from star_msgs_py.contract import SIDES, message_class, topic
 from star_msgs_py.joint_codec import encode_joint_state
 from star_msgs_py.pose_codec import encode_pose
 from star_msgs_py.qos import qos_for
-from star_msgs_py.runtime import node_main
+from star_msgs_py.runtime import node_main, topic_parameter
 
 from .glove.model import GloveKinematics
 from .motions import teleop_session
@@ -91,8 +91,7 @@ class ReplayNode(Node):
             self._refuse(f"motion must be 'session', got {motion!r}")
         if self.speed <= 0:
             self._refuse(f"speed must be > 0, got {self.speed}")
-        topics = {key: self.declare_parameter("topic." + key.replace("/", "_"), topic(key).name).value
-                  for key in STREAMS}
+        topics = {key: topic_parameter(self, key) for key in STREAMS}
         self.publishers_by_stream = {
             key: self.create_publisher(_TYPES[key.split("/")[0]], name, qos_for(topic(key)))
             for key, name in topics.items()}
