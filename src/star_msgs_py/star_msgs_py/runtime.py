@@ -47,12 +47,12 @@ def shutdown_executor(executor, timeout_sec: float = 1.0) -> None:
 
     rclpy 7.1's ``MultiThreadedExecutor.shutdown`` returns while its thread pool still runs
     queued callbacks (which then touch destroyed nodes); so the pool is drained here too,
-    cancelling callbacks that have not started.
+    before the caller destroys its nodes.
     """
     executor.shutdown(timeout_sec=timeout_sec)
     pool = getattr(executor, "_executor", None)
     if pool is not None:
-        pool.shutdown(wait=True, cancel_futures=True)
+        pool.shutdown(wait=True)
 
 
 def topic_parameter(node, key: str) -> str:

@@ -218,7 +218,7 @@ class HandBuilder:
         # Opposition: the roll turns the whole thumb about the palm's long axis (hand z), from
         # beside the palm (pad facing out of the palm) to in front of it (pad facing the fingers).
         base = self.body(palm, "thumb_base", t["base"], 0.02, [0.02, 0.02, 0.02])
-        self.joint(base, "thumb_cmc_roll", [0, 0, -1], ranges["thumb_cmc_roll"])
+        self.joint(base, "thumb_cmc_roll", t.get("roll_axis", [0, 0, -1]), ranges["thumb_cmc_roll"])
         # Rest direction: tilted from +z toward +y (thumb side), then toward +x (in front of the palm).
         tilt = _axis_rotation(0, -math.radians(t["direction_deg"]))
         palmar = _axis_rotation(1, math.radians(t.get("palmar_deg", 0.0)))

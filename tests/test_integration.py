@@ -1,0 +1,118 @@
+"""The stack's parts together over real DDS: generated glove sessions teleoperate the simulated
+robot, and the paddle drives the real recorder's episodes."""
+import time
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState, Joy
+
+from star_msgs_py.contract import hand_joint_names, topic
+from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
+from star_msgs_py.pose_codec import decode_pose, encode_pose
+from star_msgs_py.qos import qos_for, subscriber_qos
+from star_sim_bridge.sim_node import SimNode
+from star_teleop.glove.model import GloveKinematics
+from star_teleop.glove_node import GloveTeleopNode
+from star_teleop.motions import HandMotionGenerator
+from star_teleop.record_node import RecorderNode
+from star_teleop.replay_node import ReplayNode
+from star_teleop.teleop_config import load_teleop_config
+
+from recorder_helpers import recorder_parameters
+
+SIDE = "right"
+INDEX = hand_joint_names(SIDE).index(f"{SIDE}_index_mcp")
+
+
+@pytest.fixture
+def sim(ros):
+    node = ros.add(SimNode(context=ros.context, parameter_overrides=[
+        Parameter("task", value="postcard_retrieval"), Parameter("seed", value=0),
+        Parameter("realtime", value=True), Parameter("render_width", value=64),
+        Parameter("render_height", value=48)]))
+    yield node
+    node.runner.stop()
+    time.sleep(0.5)   # let queued sim callbacks finish before the harness destroys the nodes
+
+
+def test_a_generated_glove_session_teleoperates_the_simulated_robot(ros, sim):
+    states = ros.subscribe(topic("joint_states").name, JointState, subscriber_qos(topic("joint_states")))
+    commands = ros.subscribe(topic(f"{SIDE}_hand/joint_command").name, JointState,
+                             subscriber_qos(topic(f"{SIDE}_hand/joint_command")))
+    ee_commands = ros.subscribe(topic(f"{SIDE}_arm/ee_command").name, "geometry_msgs/msg/PoseStamped",
+                                subscriber_qos(topic(f"{SIDE}_arm/ee_command")))
+    ee_poses = ros.subscribe(topic(f"{SIDE}_arm/ee_pose").name, "geometry_msgs/msg/PoseStamped",
+                             subscriber_qos(topic(f"{SIDE}_arm/ee_pose")))
+    ee_poses.wait_for(1, timeout=30)
+    teleop = ros.add(GloveTeleopNode(context=ros.context))
+    replay = ros.add(ReplayNode(context=ros.context, parameter_overrides=[
+        Parameter("motion", value="session"), Parameter("duration_s", value=6.0),
+        Parameter("delay_s", value=2.0)]))
+    assert replay.finished.wait(60), "the generated session played to its end"
+    time.sleep(1.0)
+
+    assert teleop.engaged, "the session's paddle press engaged the teleop"
+    assert sum(sim.rejected.values()) == 0, f"the sim rejected commands: {dict(sim.rejected)}"
+    # The hand follows the retargeted commands: commanded and simulated index flexion agree.
+    commanded = np.array([decode_joint_state(m, hand_joint_names(SIDE))[INDEX] for m in commands.messages])
+    assert len(commanded) > 100 and np.ptp(commanded) > 0.3, "the session flexes the index finger"
+    simulated = np.array([decode_joint_state(m, [f"{SIDE}_index_mcp"])[0] for m in states.messages])
+    assert simulated.max() > commanded.min() + 0.6 * np.ptp(commanded)
+    assert abs(simulated[-1] - commanded[-1]) < 0.15, "the hand settles on the last command"
+    # The arm follows the tracker from where it was when the operator engaged (no jump).
+    first, last = decode_pose(ee_commands.messages[0]), decode_pose(ee_commands.last)
+    pose_at_engage = decode_pose(ee_poses.messages[0])
+    assert np.linalg.norm(first[:3] - pose_at_engage[:3]) < 0.02
+    assert np.linalg.norm(last[:3] - first[:3]) > 0.01, "the tracker path moves the arm"
+    assert np.linalg.norm(decode_pose(ee_poses.last)[:3] - last[:3]) < 0.01, "the arm reaches it"
+
+
+def test_the_paddle_records_an_episode_with_the_real_recorder(ros, tmp_path):
+    recorder = ros.add(RecorderNode(context=ros.context,
+                                    parameter_overrides=recorder_parameters(tmp_path)))
+    teleop = ros.add(GloveTeleopNode(context=ros.context,
+                                     parameter_overrides=[Parameter("sides", value=[SIDE])]))
+    buttons = load_teleop_config().paddle.buttons
+    glove = GloveKinematics(SIDE)
+    angles = HandMotionGenerator(glove).keypose("pinch")
+    pub = {key: ros.publisher(topic(key).name, cls, qos_for(topic(key)))
+           for key, cls in ((f"glove/{SIDE}", JointState), (f"tracker/{SIDE}", "geometry_msgs/msg/PoseStamped"),
+                            (f"{SIDE}_arm/ee_pose", "geometry_msgs/msg/PoseStamped"), ("paddle", Joy))}
+    ros.wait_until(lambda: all(teleop.episode_clients[a].service_is_ready()
+                               for a in ("start_episode", "stop_episode")), 20, "recorder services")
+
+    def stream(seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            pub[f"glove/{SIDE}"].publish(encode_joint_state(glove.joint_names, angles))
+            pub[f"tracker/{SIDE}"].publish(encode_pose(np.array([1.0, 0.5, 1.2, 0, 0, 0, 1.0])))
+            pub[f"{SIDE}_arm/ee_pose"].publish(encode_pose(np.array([0.4, -0.25, 0.95, 0, 0, 0, 1.0]),
+                                                           frame_id="base_link"))
+            time.sleep(1 / 60)
+
+    def press(button):
+        ros.wait_for_subscribers(pub["paddle"])
+        for state in (0, 1, 0):
+            values = [0] * 5
+            values[button] = state
+            pub["paddle"].publish(Joy(buttons=values))
+            stream(0.1)
+
+    press(buttons["engage"])
+    press(buttons["start_episode"])
+    ros.wait_until(lambda: recorder.recorder.recording is not None, 20, "the episode to start")
+    stream(1.5)
+    press(buttons["stop_episode"])
+    ros.wait_until(lambda: not recorder.recorder.recording is not None, 20, "the episode to stop")
+
+    files = list(tmp_path.glob("*/*_0.mcap"))
+    assert len(files) == 1, files
+    with open(files[0], "rb") as handle:
+        reader = make_reader(handle, decoder_factories=[DecoderFactory()])
+        recorded = [msg for _, channel, _, msg in reader.iter_decoded_messages()
+                    if channel.topic == topic(f"{SIDE}_hand/joint_command").name]
+    assert len(recorded) > 30, "the paddle-started episode holds the teleop's hand commands"
+    assert list(recorded[-1].name) == hand_joint_names(SIDE)
