@@ -107,7 +107,7 @@ def _global_outputs(model, obs, x=None, tau=None) -> torch.Tensor:
     with torch.no_grad():
         prefix = model.embed_prefix(obs)
         if x is None:
-            out, _, _ = model.decoder(prefix.embeddings, None, build_mask(prefix, prefix),
+            out, _, _ = model.decoder(prefix.embeddings, None, model._mask(prefix, prefix),
                                       prefix.positions)
         else:
             out, _ = model._joint(prefix, x, tau)
@@ -148,6 +148,29 @@ def test_from_layer_two_the_global_token_hears_vision_through_its_patches():
     changed = observation(model.cfg, batch=1, seed=0)
     changed.images = observation(model.cfg, batch=1, seed=5).images
     assert not torch.allclose(_global_outputs(model, obs), _global_outputs(model, changed))
+
+
+def test_isolated_tactile_keeps_the_global_token_tactile_only_at_every_depth():
+    model = tiny_model(recipe={"isolate_tactile": True})
+    assert model.cfg.backbone.depth >= 2
+    obs = observation(model.cfg, batch=1, seed=0)
+    other = observation(model.cfg, batch=1, seed=5)
+    changed = observation(model.cfg, batch=1, seed=0)
+    changed.images, changed.tokens, changed.token_mask = other.images, other.tokens, other.token_mask
+    base = _global_outputs(model, obs, torch.randn(1, 50, 64), torch.tensor([0.2]))
+    assert torch.equal(_global_outputs(model, changed, torch.randn(1, 50, 64), torch.tensor([0.7])),
+                       base)
+    changed.tactile = changed.tactile.clone()
+    changed.tactile[:, 1] = other.tactile[:, 1]
+    changed.tactile_gate = changed.tactile_gate.clone()
+    changed.tactile_gate[:, 1] = other.tactile_gate[:, 1]
+    out = _global_outputs(model, changed)
+    assert torch.equal(out[0], base[0]) and not torch.allclose(out[1], base[1])
+    # Vision, language and actions still read the tactile tokens: the actions depend on touch.
+    x, tau = torch.randn(1, 50, 64), torch.tensor([0.5])
+    with torch.no_grad():
+        assert not torch.allclose(model._joint(model.embed_prefix(obs), x, tau)[1],
+                                  model._joint(model.embed_prefix(changed), x, tau)[1])
 
 
 def test_positions_do_not_depend_on_the_gate():

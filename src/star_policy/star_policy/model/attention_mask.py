@@ -6,6 +6,10 @@ and a key-valid flag. The rule, for query q and key k:
 * k must be key-valid: not padding, not a missing camera, and not an inactive tactile patch
   (the contact gate; with the sparse-tactile recipe) -- for every query;
 * a global tactile token attends only to its own hand's tactile tokens (patches and itself);
+* with ``isolate_tactile`` (recipe switch, off by default) tactile patch tokens do too, so each
+  hand's tactile tokens form a block the other tokens read but never write: the global token's
+  output is then independent of vision, language and actions at every depth (without it, that
+  holds in the first layer; later layers hear vision through the hand's patch tokens);
 * every other prefix token attends to the whole prefix (bidirectional), globals included;
 * action tokens attend to the whole prefix and to each other;
 * prefix tokens never attend to action tokens.
@@ -90,16 +94,20 @@ class Tokens:
                              for t in (self.kind, self.hand, self.positions, self.valid)))
 
 
-def allowed_keys(queries: Tokens, keys: Tokens) -> torch.Tensor:
+def allowed_keys(queries: Tokens, keys: Tokens, isolate_tactile: bool = False) -> torch.Tensor:
     """(B, Q, K) bool: which key each query may attend to, by the rule in the module docstring."""
     qk, kk = queries.kind[:, :, None], keys.kind[:, None, :]
     own_hand_tactile = (((kk == TokenKind.TACTILE_PATCH) | (kk == TokenKind.TACTILE_GLOBAL))
                         & (keys.hand[:, None, :] == queries.hand[:, :, None]))
-    rule = torch.where(qk == TokenKind.TACTILE_GLOBAL, own_hand_tactile,
+    tactile_only = qk == TokenKind.TACTILE_GLOBAL
+    if isolate_tactile:
+        tactile_only = tactile_only | (qk == TokenKind.TACTILE_PATCH)
+    rule = torch.where(tactile_only, own_hand_tactile,
                        (qk == TokenKind.ACTION) | (kk != TokenKind.ACTION))
     return rule & keys.valid[:, None, :]
 
 
-def build_mask(queries: Tokens, keys: Tokens, dtype: torch.dtype = torch.float32) -> AttentionMask:
+def build_mask(queries: Tokens, keys: Tokens, dtype: torch.dtype = torch.float32, *,
+               isolate_tactile: bool = False) -> AttentionMask:
     """The attention bias for ``queries`` over ``keys`` in the compute dtype."""
-    return AttentionMask.build(allowed_keys(queries, keys), dtype)
+    return AttentionMask.build(allowed_keys(queries, keys, isolate_tactile), dtype)

@@ -93,6 +93,8 @@ class RecipeConfig:
     * ``future_tactile``: "sparse" (T_S = 10..50), "dense" (T_D = 1..5, "w/ DFTP") or "none"
       ("w/o SFTP").
     * ``mask_tactile_at_inference``: every tactile token is masked when sampling (Tab. III "mask T").
+    * ``isolate_tactile``: tactile patch tokens, like the global token, attend only to their own
+      hand's tactile tokens (see attention_mask); off = the DESIGN section 6 mask.
     """
 
     use_tactile: bool = True
@@ -104,6 +106,7 @@ class RecipeConfig:
     sparse_future_steps: tuple[int, ...] = (10, 20, 30, 40, 50)
     dense_future_steps: tuple[int, ...] = (1, 2, 3, 4, 5)
     mask_tactile_at_inference: bool = False
+    isolate_tactile: bool = False
 
     @property
     def future_steps(self) -> tuple[int, ...]:

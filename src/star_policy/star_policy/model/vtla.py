@@ -182,7 +182,7 @@ class VTLAModel(nn.Module):
         suffix, cond = self.embed_suffix(noisy_actions, tau, len(prefix))
         everything = Tokens.cat(prefix.bookkeeping(), suffix.bookkeeping())
         prefix_out, suffix_out, _ = self.decoder(
-            prefix.embeddings, suffix.embeddings, build_mask(everything, everything, self.dtype),
+            prefix.embeddings, suffix.embeddings, self._mask(everything, everything),
             everything.positions, cond)
         return prefix_out, self._velocity(suffix_out)
 
@@ -191,7 +191,7 @@ class VTLAModel(nn.Module):
 
     def encode_prefix(self, prefix: Tokens, *, suffix_start: int | None = None) -> PrefixCache:
         """Run the prefix once and keep every layer's keys/values."""
-        _, _, kv = self.decoder(prefix.embeddings, None, build_mask(prefix, prefix, self.dtype),
+        _, _, kv = self.decoder(prefix.embeddings, None, self._mask(prefix, prefix),
                                 prefix.positions, return_cache=True)
         start = len(prefix) if suffix_start is None else suffix_start
         return PrefixCache(kv, prefix.bookkeeping(), start)
@@ -205,11 +205,14 @@ class VTLAModel(nn.Module):
                                         cache=cache.kv)
         return self._velocity(suffix_out)
 
+    def _mask(self, queries: Tokens, keys: Tokens) -> AttentionMask:
+        return build_mask(queries, keys, self.dtype, isolate_tactile=self.cfg.recipe.isolate_tactile)
+
     def suffix_mask(self, cache: PrefixCache) -> AttentionMask:
         """The mask of the action tokens over the cached prefix and themselves (same every step)."""
         b, h = cache.tokens.kind.shape[0], self.cfg.action_horizon
         suffix = _action_tokens(torch.empty(b, h, 0, device=self.device), cache.suffix_start)
-        return build_mask(suffix, Tokens.cat(cache.tokens, suffix), self.dtype)
+        return self._mask(suffix, Tokens.cat(cache.tokens, suffix))
 
     # -- training -------------------------------------------------------------------------------
     def compute_loss(self, obs: Observation, actions: torch.Tensor,
