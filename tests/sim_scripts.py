@@ -14,7 +14,7 @@ from star_sim_bridge.description.robot import arm_joint_names
 from star_sim_bridge.simulator import Simulation
 
 # Thumb and index fingertips 3 mm apart (found by a grid search over the hand's joints).
-PINCH = {"thumb_cmc_roll": 0.0, "thumb_cmc_yaw": 1.0, "thumb_mcp": 0.8, "index_mcp": 1.4}
+PINCH = {"thumb_cmc_roll": 0.6, "thumb_cmc_yaw": 0.431, "thumb_mcp": 0.75, "index_mcp": 0.9}
 
 
 def site_pos(sim: Simulation, name: str) -> np.ndarray:

@@ -48,26 +48,33 @@ def test_a_generated_glove_session_teleoperates_the_simulated_robot(ros, sim):
                              subscriber_qos(topic(f"{SIDE}_arm/ee_pose")))
     ee_poses.wait_for(1, timeout=30)
     teleop = ros.add(GloveTeleopNode(context=ros.context))
+    for side, state in teleop.sides.items():   # the sim (and this test) hear every command
+        listeners = 2 if side == SIDE else 1
+        ros.wait_for_subscribers(state.hand_pub, listeners, timeout=30)
+        ros.wait_for_subscribers(state.arm_pub, listeners, timeout=30)
     replay = ros.add(ReplayNode(context=ros.context, parameter_overrides=[
         Parameter("motion", value="session"), Parameter("duration_s", value=6.0),
         Parameter("delay_s", value=2.0)]))
     assert replay.finished.wait(60), "the generated session played to its end"
-    time.sleep(1.0)
-
     assert teleop.engaged, "the session's paddle press engaged the teleop"
-    assert sum(sim.rejected.values()) == 0, f"the sim rejected commands: {dict(sim.rejected)}"
-    # The hand follows the retargeted commands: commanded and simulated index flexion agree.
     commanded = np.array([decode_joint_state(m, hand_joint_names(SIDE))[INDEX] for m in commands.messages])
     assert len(commanded) > 100 and np.ptp(commanded) > 0.3, "the session flexes the index finger"
-    simulated = np.array([decode_joint_state(m, [f"{SIDE}_index_mcp"])[0] for m in states.messages])
-    assert simulated.max() > commanded.min() + 0.6 * np.ptp(commanded)
-    assert abs(simulated[-1] - commanded[-1]) < 0.15, "the hand settles on the last command"
+
+    def simulated_index():
+        return np.array([decode_joint_state(m, [f"{SIDE}_index_mcp"])[0] for m in states.messages])
+    # All nodes share this process, so the sim may work through its command backlog late.
+    ros.wait_until(lambda: abs(simulated_index()[-1] - commanded[-1]) < 0.1, 30,
+                   "the simulated hand to settle on the last command")
+    assert sum(sim.rejected.values()) == 0, f"the sim rejected commands: {dict(sim.rejected)}"
+    # The hand followed the commands over their range, not only at the end.
+    assert simulated_index().max() > commanded.min() + 0.6 * np.ptp(commanded)
     # The arm follows the tracker from where it was when the operator engaged (no jump).
     first, last = decode_pose(ee_commands.messages[0]), decode_pose(ee_commands.last)
     pose_at_engage = decode_pose(ee_poses.messages[0])
     assert np.linalg.norm(first[:3] - pose_at_engage[:3]) < 0.02
     assert np.linalg.norm(last[:3] - first[:3]) > 0.01, "the tracker path moves the arm"
-    assert np.linalg.norm(decode_pose(ee_poses.last)[:3] - last[:3]) < 0.01, "the arm reaches it"
+    ros.wait_until(lambda: np.linalg.norm(decode_pose(ee_poses.last)[:3] - last[:3]) < 0.01, 30,
+                   "the arm to reach the last ee_command")
 
 
 def test_the_paddle_records_an_episode_with_the_real_recorder(ros, tmp_path):

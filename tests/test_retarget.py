@@ -111,12 +111,32 @@ def test_reaches_a_distant_pose_within_a_few_frames(right):
 
 
 def near_pinch(kin, distance):
-    """A robot configuration whose thumb and index fingertips are ``distance`` apart."""
-    q = np.array([0.345, 0.872, 1.069, 0.017, 0.0, 0.0, 1.556, 0.6, 0.6, 0.6])
-    for mcp in np.linspace(1.556, 0.8, 400):
-        q[6] = mcp
+    """A robot configuration whose thumb and index fingertips are ``distance`` apart: the thumb
+    placed on the index tip at moderate flexion (grid search + refinement over the thumb's three
+    joints), then the index opened until the gap is ``distance``."""
+    low, high = kin.lower, kin.upper
+    q = np.zeros(10)
+    q[6] = 0.9                                                # index_mcp
+
+    def gap(q):
         p, _ = kin.forward(q)
-        if np.linalg.norm(p[0] - p[1]) >= distance:
+        return np.linalg.norm(p[0] - p[1])
+    grid = [np.linspace(low[j], high[j], 13) for j in range(3)]
+    q[:3] = min(((a, b, c) for a in grid[0] for b in grid[1] for c in grid[2]),
+                key=lambda thumb: gap(np.r_[thumb, q[3:]]))
+    step = (high[:3] - low[:3]) / 13
+    for _ in range(60):                                       # coordinate refinement
+        for j in range(3):
+            for delta in (step[j], -step[j]):
+                trial = q.copy()
+                trial[j] = np.clip(q[j] + delta, low[j], high[j])
+                if gap(trial) < gap(q):
+                    q = trial
+        step = step * 0.8
+    assert gap(q) < 0.004, f"the thumb cannot reach the index tip: {gap(q) * 1000:.1f} mm"
+    for mcp in np.linspace(q[6], low[6], 400):
+        q[6] = mcp
+        if gap(q) >= distance:
             return q.copy()
     raise AssertionError("no near pinch found")
 
@@ -161,8 +181,10 @@ def test_orientation_term_lowers_thumb_orientation_error_on_tilted_thumb_inputs(
         retargeter = Retargeter(right, RetargetConfig(orientation_weights={"thumb": weight}, **UNBOUNDED))
         errors[weight] = np.mean([rotation_angle(right.forward(retargeter.retarget(p, r))[1][0], r[0])
                                   for p, r in frames])
-    assert errors[0.1] < 0.5 * errors[0.0], errors
-    assert errors[0.1] < 20.0, errors
+    # The tuned thumb already follows a tilted human thumb fairly well by position alone
+    # (about 13 deg); the orientation term must still take a clear share of what is left.
+    assert errors[0.1] < 0.75 * errors[0.0], errors
+    assert errors[0.1] < 12.0, errors
 
 
 def test_unreachable_targets_stay_within_joint_limits(right):

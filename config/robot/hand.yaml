@@ -6,8 +6,8 @@
 # Hand frame (<side>_hand_base, at the wrist flange): z from the wrist toward the fingers,
 # x out of the palm (the grasping side), y toward the thumb for the right hand (-y for the left).
 # Joint angles: positive flexion closes the hand, positive abduction spreads a finger away from
-# the middle finger, positive thumb_cmc_roll turns the thumb pad toward the fingers (opposition),
-# positive thumb_cmc_yaw swings the thumb toward the index finger.
+# the middle finger, positive thumb_cmc_roll turns the thumb about the palm's long axis from beside
+# the palm to in front of it (opposition), positive thumb_cmc_yaw swings it toward the index.
 
 palm:
   size: [0.025, 0.084, 0.090]     # thickness (x), width (y), length (z) in metres
@@ -23,10 +23,12 @@ fingers:
   phalanx_mass: 0.035
 
 thumb:
-  base: [0.004, 0.034, 0.018]      # CMC position in the hand frame
-  direction_deg: 50                # rest direction, tilted from +z toward +y (thumb side)
-  metacarpal: 0.036
-  proximal: 0.034
+  # Tuned for teleoperation (bench/retarget.py motions): retargeted fingertip error 6 mm mean and
+  # a human pinch reaching a robot pinch (~6 mm thumb-index gap), against 17 mm and 73 mm before.
+  base: [0.0137, 0.031, 0.040]     # CMC position in the hand frame (on the palm, thumb side)
+  direction_deg: 52                # rest direction, tilted from +z toward +y (thumb side)
+  metacarpal: 0.046
+  proximal: 0.0415
   distal: 0.030
   width: 0.019
   thickness: 0.017

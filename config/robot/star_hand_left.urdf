@@ -1816,7 +1816,7 @@
   <joint name="left_thumb_cmc_roll" type="revolute">
     <parent link="left_palm" />
     <child link="left_thumb_base" />
-    <origin xyz="0.004 -0.034 0.018" rpy="0.872663971558 0 0" />
+    <origin xyz="0.0137 -0.031 0.04" rpy="0 0 0" />
     <axis xyz="0 0 1" />
     <limit lower="0" upper="1.6" effort="3" velocity="10" />
   </joint>
@@ -1830,116 +1830,116 @@
   <joint name="left_thumb_cmc_yaw" type="revolute">
     <parent link="left_thumb_base" />
     <child link="left_thumb_metacarpal" />
-    <origin xyz="0 0 0" rpy="0 0 0" />
+    <origin xyz="0 0 0" rpy="0.907570987763 0 0" />
     <axis xyz="-1 0 0" />
     <limit lower="-0.3" upper="1" effort="3" velocity="10" />
   </joint>
   <link name="left_thumb_metacarpal">
     <inertial>
-      <origin xyz="0 0 0.018" rpy="0 0 0" />
+      <origin xyz="0 0 0.023" rpy="0 0 0" />
       <mass value="0.04" />
-      <inertia ixx="5.52333e-06" iyy="5.28333e-06" izz="2.16667e-06" ixy="0" ixz="0" iyz="0" />
+      <inertia ixx="8.25667e-06" iyy="8.01667e-06" izz="2.16667e-06" ixy="0" ixz="0" iyz="0" />
     </inertial>
     <visual name="left_thumb_metacarpal_geom">
-      <origin xyz="0 0 0.018" rpy="0 0 0" />
+      <origin xyz="0 0 0.023" rpy="0 0 0" />
       <geometry>
-        <box size="0.017 0.019 0.036" />
+        <box size="0.017 0.019 0.046" />
       </geometry>
     </visual>
   </link>
   <joint name="left_thumb_mcp" type="revolute">
     <parent link="left_thumb_metacarpal" />
     <child link="left_thumb_proximal" />
-    <origin xyz="0 0 0.036" rpy="0 0 0" />
+    <origin xyz="0 0 0.046" rpy="0 0 0" />
     <axis xyz="0 1 0" />
     <limit lower="0" upper="1.2" effort="3" velocity="10" />
   </joint>
   <link name="left_thumb_proximal">
     <inertial>
-      <origin xyz="0 0 0.017" rpy="0 0 0" />
+      <origin xyz="0 0 0.02075" rpy="0 0 0" />
       <mass value="0.04" />
-      <inertia ixx="5.05667e-06" iyy="4.81667e-06" izz="2.16667e-06" ixy="0" ixz="0" iyz="0" />
+      <inertia ixx="6.94417e-06" iyy="6.70417e-06" izz="2.16667e-06" ixy="0" ixz="0" iyz="0" />
     </inertial>
     <visual name="left_thumb_proximal_geom">
-      <origin xyz="0 0 0.017" rpy="0 0 0" />
+      <origin xyz="0 0 0.02075" rpy="0 0 0" />
       <geometry>
-        <box size="0.017 0.019 0.034" />
+        <box size="0.017 0.019 0.0415" />
       </geometry>
     </visual>
     <visual name="left_thumb_proximal_pad">
-      <origin xyz="0.0095 0 0.017" rpy="0 0 0" />
+      <origin xyz="0.0095 0 0.02075" rpy="0 0 0" />
       <geometry>
         <box size="0.002 0.01615 0.022" />
       </geometry>
     </visual>
     <visual name="left_taxel_112_skin">
-      <origin xyz="0.0086 -0.005 0.02525" rpy="0 0 0" />
+      <origin xyz="0.0086 -0.005 0.029" rpy="0 0 0" />
       <geometry>
         <sphere radius="0.0025" />
       </geometry>
     </visual>
     <visual name="left_taxel_113_skin">
-      <origin xyz="0.0086 0 0.02525" rpy="0 0 0" />
+      <origin xyz="0.0086 0 0.029" rpy="0 0 0" />
       <geometry>
         <sphere radius="0.0025" />
       </geometry>
     </visual>
     <visual name="left_taxel_114_skin">
-      <origin xyz="0.0086 0.005 0.02525" rpy="0 0 0" />
+      <origin xyz="0.0086 0.005 0.029" rpy="0 0 0" />
       <geometry>
         <sphere radius="0.0025" />
       </geometry>
     </visual>
     <visual name="left_taxel_115_skin">
-      <origin xyz="0.0086 -0.005 0.01975" rpy="0 0 0" />
+      <origin xyz="0.0086 -0.005 0.0235" rpy="0 0 0" />
       <geometry>
         <sphere radius="0.0025" />
       </geometry>
     </visual>
     <visual name="left_taxel_116_skin">
-      <origin xyz="0.0086 0 0.01975" rpy="0 0 0" />
+      <origin xyz="0.0086 0 0.0235" rpy="0 0 0" />
       <geometry>
         <sphere radius="0.0025" />
       </geometry>
     </visual>
     <visual name="left_taxel_117_skin">
-      <origin xyz="0.0086 0.005 0.01975" rpy="0 0 0" />
+      <origin xyz="0.0086 0.005 0.0235" rpy="0 0 0" />
       <geometry>
         <sphere radius="0.0025" />
       </geometry>
     </visual>
     <visual name="left_taxel_118_skin">
-      <origin xyz="0.0086 -0.005 0.01425" rpy="0 0 0" />
+      <origin xyz="0.0086 -0.005 0.018" rpy="0 0 0" />
       <geometry>
         <sphere radius="0.0025" />
       </geometry>
     </visual>
     <visual name="left_taxel_119_skin">
-      <origin xyz="0.0086 0 0.01425" rpy="0 0 0" />
+      <origin xyz="0.0086 0 0.018" rpy="0 0 0" />
       <geometry>
         <sphere radius="0.0025" />
       </geometry>
     </visual>
     <visual name="left_taxel_120_skin">
-      <origin xyz="0.0086 0.005 0.01425" rpy="0 0 0" />
+      <origin xyz="0.0086 0.005 0.018" rpy="0 0 0" />
       <geometry>
         <sphere radius="0.0025" />
       </geometry>
     </visual>
     <visual name="left_taxel_121_skin">
-      <origin xyz="0.0086 -0.005 0.00875" rpy="0 0 0" />
+      <origin xyz="0.0086 -0.005 0.0125" rpy="0 0 0" />
       <geometry>
         <sphere radius="0.0025" />
       </geometry>
     </visual>
     <visual name="left_taxel_122_skin">
-      <origin xyz="0.0086 0 0.00875" rpy="0 0 0" />
+      <origin xyz="0.0086 0 0.0125" rpy="0 0 0" />
       <geometry>
         <sphere radius="0.0025" />
       </geometry>
     </visual>
     <visual name="left_taxel_123_skin">
-      <origin xyz="0.0086 0.005 0.00875" rpy="0 0 0" />
+      <origin xyz="0.0086 0.005 0.0125" rpy="0 0 0" />
       <geometry>
         <sphere radius="0.0025" />
       </geometry>
@@ -1948,7 +1948,7 @@
   <joint name="left_thumb_ip" type="revolute">
     <parent link="left_thumb_proximal" />
     <child link="left_thumb_distal" />
-    <origin xyz="0 0 0.034" rpy="0 0 0" />
+    <origin xyz="0 0 0.0415" rpy="0 0 0" />
     <axis xyz="0 1 0" />
     <limit lower="0" upper="1.32" effort="3" velocity="10" />
     <mimic joint="left_thumb_mcp" multiplier="1.1" offset="0" />

@@ -569,43 +569,43 @@
             </body>
           </body>
         </body>
-        <body name="right_thumb_base" pos="0.004 0.034 0.018" quat="0.906308 -0.422618 0 0">
+        <body name="right_thumb_base" pos="0.0137 0.031 0.04">
           <inertial pos="0 0 0.01" mass="0.02" diaginertia="1.33333e-06 1.33333e-06 1.33333e-06" />
           <joint name="right_thumb_cmc_roll" type="hinge" axis="0 0 -1" range="0 1.6" damping="0.08" limited="true" />
-          <body name="right_thumb_metacarpal" pos="0 0 0">
-            <inertial pos="0 0 0.018" mass="0.04" diaginertia="5.52333e-06 5.28333e-06 2.16667e-06" />
+          <body name="right_thumb_metacarpal" pos="0 0 0" quat="0.898794 -0.438371 0 0">
+            <inertial pos="0 0 0.023" mass="0.04" diaginertia="8.25667e-06 8.01667e-06 2.16667e-06" />
             <joint name="right_thumb_cmc_yaw" type="hinge" axis="1 0 0" range="-0.3 1" damping="0.08" limited="true" />
-            <geom name="right_thumb_metacarpal_geom" type="box" size="0.0085 0.0095 0.018" pos="0 0 0.018" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
-            <body name="right_thumb_proximal" pos="0 0 0.036">
-              <inertial pos="0 0 0.017" mass="0.04" diaginertia="5.05667e-06 4.81667e-06 2.16667e-06" />
+            <geom name="right_thumb_metacarpal_geom" type="box" size="0.0085 0.0095 0.023" pos="0 0 0.023" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+            <body name="right_thumb_proximal" pos="0 0 0.046">
+              <inertial pos="0 0 0.02075" mass="0.04" diaginertia="6.94417e-06 6.70417e-06 2.16667e-06" />
               <joint name="right_thumb_mcp" type="hinge" axis="0 1 0" range="0 1.2" damping="0.08" limited="true" />
-              <geom name="right_thumb_proximal_geom" type="box" size="0.0085 0.0095 0.017" pos="0 0 0.017" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
-              <geom name="right_thumb_proximal_pad" type="box" size="0.001 0.008075 0.011" pos="0.0095 0 0.017" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
-              <site name="right_taxel_112" type="box" size="0.002 0.00225 0.002475" pos="0.01 0.005 0.02525" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_112_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.02525" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
-              <site name="right_taxel_113" type="box" size="0.002 0.00225 0.002475" pos="0.01 0 0.02525" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_113_skin" type="sphere" size="0.0025" pos="0.0086 0 0.02525" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
-              <site name="right_taxel_114" type="box" size="0.002 0.00225 0.002475" pos="0.01 -0.005 0.02525" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_114_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.02525" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
-              <site name="right_taxel_115" type="box" size="0.002 0.00225 0.002475" pos="0.01 0.005 0.01975" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_115_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.01975" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
-              <site name="right_taxel_116" type="box" size="0.002 0.00225 0.002475" pos="0.01 0 0.01975" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_116_skin" type="sphere" size="0.0025" pos="0.0086 0 0.01975" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
-              <site name="right_taxel_117" type="box" size="0.002 0.00225 0.002475" pos="0.01 -0.005 0.01975" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_117_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.01975" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
-              <site name="right_taxel_118" type="box" size="0.002 0.00225 0.002475" pos="0.01 0.005 0.01425" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_118_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.01425" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
-              <site name="right_taxel_119" type="box" size="0.002 0.00225 0.002475" pos="0.01 0 0.01425" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_119_skin" type="sphere" size="0.0025" pos="0.0086 0 0.01425" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
-              <site name="right_taxel_120" type="box" size="0.002 0.00225 0.002475" pos="0.01 -0.005 0.01425" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_120_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.01425" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
-              <site name="right_taxel_121" type="box" size="0.002 0.00225 0.002475" pos="0.01 0.005 0.00875" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_121_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.00875" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
-              <site name="right_taxel_122" type="box" size="0.002 0.00225 0.002475" pos="0.01 0 0.00875" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_122_skin" type="sphere" size="0.0025" pos="0.0086 0 0.00875" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
-              <site name="right_taxel_123" type="box" size="0.002 0.00225 0.002475" pos="0.01 -0.005 0.00875" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_123_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.00875" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
-              <body name="right_thumb_distal" pos="0 0 0.034">
+              <geom name="right_thumb_proximal_geom" type="box" size="0.0085 0.0095 0.02075" pos="0 0 0.02075" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+              <geom name="right_thumb_proximal_pad" type="box" size="0.001 0.008075 0.011" pos="0.0095 0 0.02075" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
+              <site name="right_taxel_112" type="box" size="0.002 0.00225 0.002475" pos="0.01 0.005 0.029" rgba="0.9 0.3 0.2 0.4" group="3" />
+              <geom name="right_taxel_112_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.029" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <site name="right_taxel_113" type="box" size="0.002 0.00225 0.002475" pos="0.01 0 0.029" rgba="0.9 0.3 0.2 0.4" group="3" />
+              <geom name="right_taxel_113_skin" type="sphere" size="0.0025" pos="0.0086 0 0.029" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <site name="right_taxel_114" type="box" size="0.002 0.00225 0.002475" pos="0.01 -0.005 0.029" rgba="0.9 0.3 0.2 0.4" group="3" />
+              <geom name="right_taxel_114_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.029" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <site name="right_taxel_115" type="box" size="0.002 0.00225 0.002475" pos="0.01 0.005 0.0235" rgba="0.9 0.3 0.2 0.4" group="3" />
+              <geom name="right_taxel_115_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.0235" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <site name="right_taxel_116" type="box" size="0.002 0.00225 0.002475" pos="0.01 0 0.0235" rgba="0.9 0.3 0.2 0.4" group="3" />
+              <geom name="right_taxel_116_skin" type="sphere" size="0.0025" pos="0.0086 0 0.0235" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <site name="right_taxel_117" type="box" size="0.002 0.00225 0.002475" pos="0.01 -0.005 0.0235" rgba="0.9 0.3 0.2 0.4" group="3" />
+              <geom name="right_taxel_117_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.0235" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <site name="right_taxel_118" type="box" size="0.002 0.00225 0.002475" pos="0.01 0.005 0.018" rgba="0.9 0.3 0.2 0.4" group="3" />
+              <geom name="right_taxel_118_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.018" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <site name="right_taxel_119" type="box" size="0.002 0.00225 0.002475" pos="0.01 0 0.018" rgba="0.9 0.3 0.2 0.4" group="3" />
+              <geom name="right_taxel_119_skin" type="sphere" size="0.0025" pos="0.0086 0 0.018" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <site name="right_taxel_120" type="box" size="0.002 0.00225 0.002475" pos="0.01 -0.005 0.018" rgba="0.9 0.3 0.2 0.4" group="3" />
+              <geom name="right_taxel_120_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.018" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <site name="right_taxel_121" type="box" size="0.002 0.00225 0.002475" pos="0.01 0.005 0.0125" rgba="0.9 0.3 0.2 0.4" group="3" />
+              <geom name="right_taxel_121_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.0125" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <site name="right_taxel_122" type="box" size="0.002 0.00225 0.002475" pos="0.01 0 0.0125" rgba="0.9 0.3 0.2 0.4" group="3" />
+              <geom name="right_taxel_122_skin" type="sphere" size="0.0025" pos="0.0086 0 0.0125" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <site name="right_taxel_123" type="box" size="0.002 0.00225 0.002475" pos="0.01 -0.005 0.0125" rgba="0.9 0.3 0.2 0.4" group="3" />
+              <geom name="right_taxel_123_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.0125" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <body name="right_thumb_distal" pos="0 0 0.0415">
                 <inertial pos="0 0 0.015" mass="0.04" diaginertia="4.20333e-06 3.96333e-06 2.16667e-06" />
                 <joint name="right_thumb_ip" type="hinge" axis="0 1 0" range="0 1.32" damping="0.08" limited="true" />
                 <geom name="right_thumb_distal_geom" type="box" size="0.0085 0.0095 0.015" pos="0 0 0.015" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />

@@ -82,6 +82,10 @@ class ReplayNode(Node):
         self.speed = float(self.declare_parameter("speed", 1.0).value)
         self.restamp = bool(self.declare_parameter("restamp", True).value)
         self.delay_s = float(self.declare_parameter("delay_s", 1.0).value)   # DDS discovery
+        # Then wait (at most this long) until every stream has a subscriber: a reliable sample
+        # published before its subscriber matched is lost, e.g. the session's engage press.
+        self.wait_for_subscribers_s = float(
+            self.declare_parameter("wait_for_subscribers_s", 10.0).value)
         duration = float(self.declare_parameter("duration_s", 12.0).value)
         rate = float(self.declare_parameter("rate_hz", 60.0).value)
         config_file = self.declare_parameter("config_file", "").value or None
@@ -111,7 +115,7 @@ class ReplayNode(Node):
 
     def _play(self) -> None:
         try:
-            if self._stop.wait(self.delay_s):
+            if self._stop.wait(self.delay_s) or not self._await_subscribers():
                 return
             while not self._stop.is_set():
                 start = time.monotonic()
@@ -130,6 +134,20 @@ class ReplayNode(Node):
             self.get_logger().error(f"replay failed: {type(exc).__name__}: {exc}")
         finally:
             self.finished.set()
+
+    def _await_subscribers(self) -> bool:
+        """Wait until every stream's publisher is matched (or the wait runs out); False if stopped."""
+        deadline = time.monotonic() + self.wait_for_subscribers_s
+        while True:
+            unmatched = [key for key, pub in self.publishers_by_stream.items()
+                         if pub.get_subscription_count() == 0]
+            if not unmatched:
+                return True
+            if time.monotonic() >= deadline:
+                self.get_logger().warning(f"replaying although nobody subscribes to {unmatched}")
+                return True
+            if self._stop.wait(0.05):
+                return False
 
     def destroy_node(self) -> None:
         self._stop.set()

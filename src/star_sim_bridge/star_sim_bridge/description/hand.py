@@ -216,16 +216,13 @@ class HandBuilder:
         ranges = self.spec["actuated"]
         size = np.array([t["thickness"], t["width"], 0.0])
         # Opposition: the roll turns the whole thumb about the palm's long axis (hand z), from
-        # beside the palm (pad facing out of the palm) to in front of it (pad facing the fingers).
+        # beside the palm to in front of it, facing the fingers.
         base = self.body(palm, "thumb_base", t["base"], 0.02, [0.02, 0.02, 0.02])
-        self.joint(base, "thumb_cmc_roll", t.get("roll_axis", [0, 0, -1]), ranges["thumb_cmc_roll"])
-        # Rest direction: tilted from +z toward +y (thumb side), then toward +x (in front of the palm).
+        self.joint(base, "thumb_cmc_roll", [0, 0, -1], ranges["thumb_cmc_roll"])
+        # Rest direction: tilted from +z toward +y (the thumb side).
         tilt = _axis_rotation(0, -math.radians(t["direction_deg"]))
-        palmar = _axis_rotation(1, math.radians(t.get("palmar_deg", 0.0)))
-        # and twisted about its own axis so the pad faces the fingertips in a pinch.
-        twist = _axis_rotation(2, math.radians(t.get("twist_deg", 0.0)))
         metacarpal = self.body(base, "thumb_metacarpal", [0, 0, 0], t["mass"],
-                               size + [0, 0, t["metacarpal"]], quat=self.quat(tilt @ palmar @ twist))
+                               size + [0, 0, t["metacarpal"]], quat=self.quat(tilt))
         self.joint(metacarpal, "thumb_cmc_yaw", [1, 0, 0], ranges["thumb_cmc_yaw"])
         self.link_geom(metacarpal, "thumb_metacarpal_geom", size[:2], t["metacarpal"])
         proximal = self.body(metacarpal, "thumb_proximal", [0, 0, t["metacarpal"]], t["mass"],
