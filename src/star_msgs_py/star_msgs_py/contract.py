@@ -76,20 +76,21 @@ HAND_ACTUATED_JOINTS: tuple[str, ...] = (
 
 def hand_joint_names(side: str) -> list[str]:
     """Names of one hand's 10 actuated joints as they appear on /joint_states and joint_command."""
-    _check_side(side)
+    check_side(side)
     return [f"{side}_{joint}" for joint in HAND_ACTUATED_JOINTS]
 
 
 def hand_frame(side: str) -> str:
     """Frame of a hand's base link; tactile taxel positions are expressed in it."""
-    _check_side(side)
+    check_side(side)
     return f"{side}_hand_base"
 
 
 BASE_FRAME = "base_link"
 
 
-def _check_side(side: str) -> None:
+def check_side(side: str) -> None:
+    """Raise ValueError unless ``side`` is one of :data:`SIDES`."""
     if side not in SIDES:
         raise ValueError(f"side must be one of {SIDES}, got {side!r}")
 

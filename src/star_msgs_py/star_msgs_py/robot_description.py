@@ -10,14 +10,13 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
-from .contract import SIDES
+from .contract import check_side
 from .paths import config_path
 
 
 def hand_model_path(side: str) -> Path:
     """Standalone MJCF of one hand, base fixed at the world origin."""
-    if side not in SIDES:
-        raise ValueError(f"side must be one of {SIDES}, got {side!r}")
+    check_side(side)
     return config_path("robot", f"star_hand_{side}.xml")
 
 

@@ -15,7 +15,7 @@ import numpy as np
 import yaml
 
 from star_msgs_py import rotations
-from star_msgs_py.contract import HAND_ACTUATED_JOINTS, SIDES, hand_frame
+from star_msgs_py.contract import HAND_ACTUATED_JOINTS, check_side, hand_frame
 from star_msgs_py.paths import config_path
 from star_msgs_py.taxels import Region, TaxelLayout
 
@@ -264,8 +264,7 @@ def load_hand_spec(path: str | Path | None = None) -> dict:
 
 def hand_parts(side: str, spec: dict | None = None, layout: TaxelLayout | None = None) -> HandParts:
     """The MJCF elements of one hand (body tree, actuators, couplings, touch sensors)."""
-    if side not in SIDES:
-        raise ValueError(f"side must be one of {SIDES}")
+    check_side(side)
     return HandBuilder(side, spec or load_hand_spec(), layout or TaxelLayout.from_yaml()).build()
 
 

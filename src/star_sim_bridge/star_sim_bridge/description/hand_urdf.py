@@ -13,7 +13,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pinocchio as pin
 
-from star_msgs_py.contract import SIDES
+from star_msgs_py.contract import check_side
 
 from .hand import hand_mjcf
 
@@ -123,8 +123,7 @@ class _Converter:
 
 def hand_urdf(side: str) -> str:
     """URDF text of one hand, base link ``<side>_hand_base``, fingertip links ``<side>_<finger>_tip``."""
-    if side not in SIDES:
-        raise ValueError(f"side must be one of {SIDES}")
+    check_side(side)
     mjcf = ET.fromstring(hand_mjcf(side).split("\n", 1)[1])
     converter = _Converter(side, mjcf)
     (base,) = mjcf.find("worldbody").findall("body")

@@ -16,7 +16,7 @@ import numpy as np
 import yaml
 
 from star_msgs_py import rotations
-from star_msgs_py.contract import BASE_FRAME, CAMERAS, SIDES
+from star_msgs_py.contract import BASE_FRAME, CAMERAS, SIDES, check_side
 from star_msgs_py.paths import config_path
 
 from .collision import ROBOT, VISUAL
@@ -30,8 +30,7 @@ ARM_JOINTS: tuple[str, ...] = ("shoulder_pitch", "shoulder_roll", "shoulder_yaw"
 
 def arm_joint_names(side: str) -> list[str]:
     """The 7 joints of one arm, shoulder to wrist (the joints IK moves for ``ee_command``)."""
-    if side not in SIDES:
-        raise ValueError(f"side must be one of {SIDES}, got {side!r}")
+    check_side(side)
     return [f"{side}_{joint}" for joint in ARM_JOINTS]
 
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from star_msgs_py.contract import SIDES
+from star_msgs_py.contract import SIDES, check_side
 from star_msgs_py.errors import ShapeError, require_finite
 from star_msgs_py.paths import config_path
 
@@ -45,8 +45,7 @@ class GloveKinematics:
     """Fingertip positions (5, 3) and rotations (5, 3, 3) of one glove, wrist frame."""
 
     def __init__(self, side: str, config: GloveConfig = GloveConfig()):
-        if side not in SIDES:
-            raise ValueError(f"side must be one of {SIDES}, got {side!r}")
+        check_side(side)
         self.side = side
         self.urdf_path = config_path(config.urdf.format(side=side))
         self.model = pin.buildModelFromUrdf(str(self.urdf_path))

@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
-from star_msgs_py.contract import SIDES
+from star_msgs_py.contract import SIDES, check_side
 from star_msgs_py.paths import config_dir, config_path
 
 FINGERS = ("index", "middle", "ring", "little")
@@ -111,8 +111,7 @@ def _phalanx_names(prefix: str, count: int) -> list[str]:
 
 def glove_urdf(side: str, spec: dict | None = None) -> str:
     """URDF text of one side's glove."""
-    if side not in SIDES:
-        raise ValueError(f"side must be one of {SIDES}, got {side!r}")
+    check_side(side)
     if spec is None:
         with open(config_path("glove", "glove.yaml"), encoding="utf-8") as handle:
             spec = yaml.safe_load(handle)
