@@ -25,13 +25,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import median, percentile, print_table  # noqa: E402
 
-from star_msgs_py.contract import SIDES, hand_joint_names  # noqa: E402
+from star_msgs_py.contract import SIDES, hand_frame, hand_joint_names  # noqa: E402
 from star_msgs_py.paths import config_path  # noqa: E402
 from star_teleop.glove.model import GloveKinematics  # noqa: E402
 from star_teleop.motions import MOTIONS, HandMotionGenerator  # noqa: E402
 from star_teleop.retarget.dexpilot import (AutoCloseConfig, DexPilotTargets, VectorWeights,  # noqa: E402
                                            vector_loss)
-from star_teleop.retarget.hand_kinematics import FINGERS, HandKinematics  # noqa: E402
+from star_teleop.retarget.hand_kinematics import FINGERS, HandKinematics, fingertip_frame  # noqa: E402
 from star_teleop.retarget.solver import RetargetConfig, Retargeter  # noqa: E402
 from star_teleop.teleop_config import load_teleop_config  # noqa: E402
 
@@ -45,8 +45,8 @@ def dex_retargeter(side: str, auto_close: bool):
 
     config = RetargetingConfig(
         type="dexpilot", urdf_path=str(config_path("robot", f"star_hand_{side}.urdf")),
-        wrist_link_name=f"{side}_hand_base",
-        finger_tip_link_names=[f"{side}_{f}_tip" for f in FINGERS],
+        wrist_link_name=hand_frame(side),
+        finger_tip_link_names=[fingertip_frame(side, f) for f in FINGERS],
         target_joint_names=hand_joint_names(side), low_pass_alpha=-1.0,
         project_dist=0.03 if auto_close else 0.0, escape_dist=0.05)
     retargeting = config.build()

@@ -73,7 +73,7 @@ def stage_sim(sim_seconds: float = 3.0) -> str:
     from rclpy.node import Node
     from rclpy.parameter import Parameter
 
-    from star_msgs_py.contract import CAMERAS, TOPICS, message_class
+    from star_msgs_py.contract import BASE_FRAME, CAMERAS, TOPICS, message_class
     from star_msgs_py.image_codec import decode_image
     from star_msgs_py.pose_codec import decode_pose, encode_pose
     from star_msgs_py.qos import qos_for, subscriber_qos
@@ -103,7 +103,7 @@ def stage_sim(sim_seconds: float = 3.0) -> str:
             time.sleep(0.01)
         target = decode_pose(poses[-1])
         target[:3] += [-0.03, 0.12, 0.02]        # toward the book row, short of it
-        command.publish(encode_pose(target, frame_id="base_link"))
+        command.publish(encode_pose(target, frame_id=BASE_FRAME))
         wall = time.monotonic()
         while sim.runner.sim.time_ns - start_ns < sim_seconds * 1e9:
             time.sleep(0.05)
@@ -139,7 +139,7 @@ def stage_teleop() -> str:
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
 
-    from star_msgs_py.contract import SIDES, hand_joint_names, topic
+    from star_msgs_py.contract import BASE_FRAME, SIDES, hand_joint_names, topic
     from star_msgs_py.joint_codec import decode_joint_state
     from star_msgs_py.pose_codec import encode_pose
     from star_msgs_py.qos import qos_for, subscriber_qos
@@ -169,7 +169,7 @@ def stage_teleop() -> str:
     ee_pubs = {s: probe.create_publisher(PoseStamped, topic(f"{s}_arm/ee_pose").name, qos_for("state"))
                for s in SIDES}
     probe.create_timer(1 / 30, lambda: [p.publish(encode_pose(np.array([0.4, 0.25 if s == "left" else -0.25,
-                                                                         0.9, 0, 0, 0, 1.0]), frame_id="base_link"))
+                                                                         0.9, 0, 0, 0, 1.0]), frame_id=BASE_FRAME))
                                         for s, p in ee_pubs.items()])
     teleop = GloveTeleopNode(context=context)
     replay = ReplayNode(context=context, parameter_overrides=[

@@ -13,10 +13,9 @@ import threading
 import time
 from collections.abc import Iterator
 
-from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import Joy, JointState
+from sensor_msgs.msg import Joy
 
 from star_msgs_py.contract import SIDES, message_class, topic
 from star_msgs_py.joint_codec import encode_joint_state
@@ -32,7 +31,6 @@ DESCRIPTION = ("Replay glove, tracker and paddle streams from an MCAP file, or p
                "generated session of human hand motions.")
 STREAMS: tuple[str, ...] = tuple([f"glove/{s}" for s in SIDES] + [f"tracker/{s}" for s in SIDES]
                                  + ["paddle"])
-_TYPES = {"glove": JointState, "tracker": PoseStamped, "paddle": Joy}
 
 
 def mcap_samples(path: str, topics: dict[str, str]) -> Iterator[tuple[float, str, object]]:
@@ -97,7 +95,7 @@ class ReplayNode(Node):
             self._refuse(f"speed must be > 0, got {self.speed}")
         topics = {key: topic_parameter(self, key) for key in STREAMS}
         self.publishers_by_stream = {
-            key: self.create_publisher(_TYPES[key.split("/")[0]], name, qos_for(topic(key)))
+            key: self.create_publisher(message_class(topic(key).msg_type), name, qos_for(topic(key)))
             for key, name in topics.items()}
         if mcap_path:
             self._source = lambda: mcap_samples(mcap_path, topics)

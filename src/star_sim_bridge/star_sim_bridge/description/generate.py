@@ -9,6 +9,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from star_msgs_py.contract import SIDES
 from star_msgs_py.paths import config_dir
 
 from .hand import hand_mjcf
@@ -19,8 +20,8 @@ from .robot import robot_mjcf
 def generated_files() -> dict[str, Callable[[], str]]:
     """File name (in config/robot/) -> function returning its MJCF or URDF text."""
     files: dict[str, Callable[[], str]] = {
-        f"star_hand_{side}.xml": (lambda side=side: hand_mjcf(side)) for side in ("left", "right")}
-    files |= {f"star_hand_{side}.urdf": (lambda side=side: hand_urdf(side)) for side in ("left", "right")}
+        f"star_hand_{side}.xml": (lambda side=side: hand_mjcf(side)) for side in SIDES}
+    files |= {f"star_hand_{side}.urdf": (lambda side=side: hand_urdf(side)) for side in SIDES}
     files["star_robot.xml"] = robot_mjcf
     return files
 

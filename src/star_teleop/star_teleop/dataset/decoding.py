@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 from rclpy.serialization import deserialize_message
 
-from star_msgs_py.contract import hand_joint_names, message_class, topic
+from star_msgs_py.contract import SIDES, hand_joint_names, message_class, topic
 from star_msgs_py.image_codec import decode_image
 from star_msgs_py.joint_codec import decode_joint_state
 from star_msgs_py.pose_codec import decode_pose
@@ -40,7 +40,7 @@ class FrameDecoder:
     def __init__(self, image_size: tuple[int, int] | None) -> None:
         self.image_size = image_size
         self._classes = {key: message_class(topic(key).msg_type) for key in st.STREAMS}
-        self._hand_names = {side: hand_joint_names(side) for side in ("left", "right")}
+        self._hand_names = {side: hand_joint_names(side) for side in SIDES}
 
     def decode(self, key: str, data: bytes):
         """The stream's value: image (H, W, 3) uint8, forces (268,), pose (7,), joints (10,) or

@@ -15,7 +15,8 @@ from geometry_msgs.msg import Twist
 from sensor_msgs.msg import Joy
 from std_msgs.msg import String
 
-from star_msgs_py.contract import CAMERAS, SIDES, TAXELS_PER_HAND, TOPICS, hand_joint_names
+from star_msgs_py.contract import (BASE_FRAME, CAMERAS, SIDES, TAXELS_PER_HAND, TOPICS, hand_frame,
+                                   hand_joint_names)
 from star_msgs_py.image_codec import camera_info, encode_image
 from star_msgs_py.joint_codec import encode_joint_state
 from star_msgs_py.pose_codec import encode_pose
@@ -97,7 +98,7 @@ class SyntheticRobot:
         if key.endswith("_hand/tactile"):
             side = key.split("_")[0]
             return encode_tactile(self.forces(side, t_ns), self._taxel_positions, stamp_ns=t_ns,
-                                  frame_id=f"{side}_hand_base")
+                                  frame_id=hand_frame(side))
         if key == "joint_states":
             positions = np.concatenate([self.hand(s, t_ns, commanded=False) for s in SIDES]
                                        + [np.full(14, seconds(t_ns))])
@@ -118,7 +119,7 @@ class SyntheticRobot:
         if spec.msg_type == "geometry_msgs/msg/PoseStamped":
             return encode_pose(self.pose(key, t_ns) if key in _POSE_KEYS else
                                np.array([0, 0, 0, 0, 0, 0, 1.0]), stamp_ns=t_ns,
-                               frame_id="base_link")
+                               frame_id=BASE_FRAME)
         if spec.msg_type == "std_msgs/msg/String":
             return String(data=INSTRUCTION)
         if spec.msg_type == "geometry_msgs/msg/Twist":
