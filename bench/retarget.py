@@ -27,6 +27,7 @@ from _common import median, percentile, print_table  # noqa: E402
 
 from star_msgs_py.contract import SIDES, hand_frame, hand_joint_names  # noqa: E402
 from star_msgs_py.paths import config_path  # noqa: E402
+from star_msgs_py.rotations import matrix_angle  # noqa: E402
 from star_teleop.glove.model import GloveKinematics  # noqa: E402
 from star_teleop.motions import MOTIONS, HandMotionGenerator  # noqa: E402
 from star_teleop.retarget.dexpilot import (AutoCloseConfig, DexPilotTargets, VectorWeights,  # noqa: E402
@@ -72,10 +73,6 @@ def star_retargeter(side: str, kin: HandKinematics, auto_close: bool, orientatio
     return solve
 
 
-def rotation_angle_deg(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.degrees(np.arccos(np.clip((np.trace(a.T @ b) - 1.0) / 2.0, -1.0, 1.0))))
-
-
 def run_method(solve, frames, kin: HandKinematics, auto_close: bool) -> dict:
     judge = DexPilotTargets(REFERENCE_WEIGHTS, AutoCloseConfig(enabled=auto_close))
     times, losses, position_errors, thumb_errors = [], [], [], []
@@ -87,7 +84,7 @@ def run_method(solve, frames, kin: HandKinematics, auto_close: bool) -> dict:
         robot_positions, robot_rotations = kin.forward(q)
         losses.append(vector_loss(robot_positions, targets, weights, HUBER_DELTA))
         position_errors.append(float(np.linalg.norm(robot_positions - positions, axis=1).mean()))
-        thumb_errors.append(rotation_angle_deg(robot_rotations[0], rotations[0]))
+        thumb_errors.append(float(np.degrees(matrix_angle(robot_rotations[0], rotations[0]))))
     return {"times": times, "loss": losses, "pos": position_errors, "thumb": thumb_errors}
 
 

@@ -143,6 +143,7 @@ def stage_teleop() -> str:
     from star_msgs_py.joint_codec import decode_joint_state
     from star_msgs_py.pose_codec import encode_pose
     from star_msgs_py.qos import qos_for, subscriber_qos
+    from star_msgs_py.rotations import matrix_angle
     from star_msgs_py.runtime import SpinThread
     from star_msgs_py.stamps import stamp_to_ns
     from star_teleop.glove.model import GloveKinematics
@@ -194,7 +195,7 @@ def stage_teleop() -> str:
             human_p, human_r = gloves[s].fingertips(glove_in[s][stamp_to_ns(m.header.stamp)])
             robot_p, robot_r = kin.forward(decode_joint_state(m, hand_joint_names(s)))
             errors.append(1e3 * np.linalg.norm(robot_p - human_p, axis=1).mean())
-            thumb.append(np.degrees(np.arccos(np.clip((np.trace(robot_r[0].T @ human_r[0]) - 1) / 2, -1, 1))))
+            thumb.append(np.degrees(matrix_angle(robot_r[0], human_r[0])))
         parts.append(f"{s}: {len(live) / seconds:.0f} Hz hand, {arm_commands[s] / seconds:.0f} Hz arm commands, "
                      f"fingertip error {np.mean(errors):.1f} mm, thumb {np.mean(thumb):.1f} deg, "
                      f"solve median {1e3 * np.median(stats[s].solve_times_s):.2f} ms")

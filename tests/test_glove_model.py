@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from star_msgs_py.errors import ContractError
+from star_msgs_py.rotations import matrix_angle
 from star_teleop.glove import urdf as glove_urdf
 from star_teleop.glove.model import GloveConfig, GloveKinematics
 from star_teleop.motions import MOTIONS, TILT_RAD, HandMotionGenerator, teleop_session, tracker_path
@@ -96,8 +97,7 @@ def test_pinches_meet_and_the_tilted_thumb_is_rolled(gloves):
         p, r = glove.fingertips(q)
         assert np.linalg.norm(p[0] - p[1]) < 0.003, name
         rotations[name] = r[0]
-    relative = rotations["pinch"].T @ rotations["tilted"]
-    angle = np.arccos(np.clip((np.trace(relative) - 1) / 2, -1, 1))
+    angle = matrix_angle(rotations["pinch"], rotations["tilted"])
     assert angle > 0.5 * TILT_RAD
     p, _ = glove.fingertips(generator.keypose("pinch", gap=0.02))
     assert abs(np.linalg.norm(p[0] - p[1]) - 0.02) < 0.002

@@ -7,6 +7,7 @@ import pytest
 from star_msgs_py.errors import ContractError
 from star_msgs_py.paths import config_path
 from star_msgs_py.robot_description import hand_model_path, joint_couplings
+from star_msgs_py.rotations import matrix_angle
 from star_teleop.glove.model import GloveKinematics
 from star_teleop.motions import HandMotionGenerator
 from star_teleop.retarget import dexpilot
@@ -29,7 +30,7 @@ def right():
 
 
 def rotation_angle(a, b):
-    return np.degrees(np.arccos(np.clip((np.trace(a.T @ b) - 1) / 2, -1, 1)))
+    return np.degrees(matrix_angle(a, b))
 
 
 def test_passive_joints_follow_the_mjcf_couplings(kin):

@@ -101,3 +101,11 @@ def test_relative_rejects_nan_and_bad_state():
         to_relative(bad, s)
     with pytest.raises(ShapeError, match=r"\(64,\)"):
         to_relative(s, random_vector((2,)))
+
+
+def test_matrix_angle_is_the_quaternion_angle():
+    a = rotations.normalize(RNG.normal(size=(6, 4)))
+    b = rotations.normalize(RNG.normal(size=(6, 4)))
+    np.testing.assert_allclose(rotations.matrix_angle(rotations.to_matrix(a), rotations.to_matrix(b)),
+                               rotations.angle_between(a, b), atol=1e-7)
+    assert rotations.matrix_angle(np.eye(3), np.eye(3)) == 0.0

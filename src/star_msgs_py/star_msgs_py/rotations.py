@@ -88,3 +88,10 @@ def angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Rotation angle (rad, in [0, pi]) between unit quaternions."""
     dot = np.abs(np.sum(np.asarray(a) * np.asarray(b), axis=-1))
     return 2.0 * np.arccos(np.clip(dot, -1.0, 1.0))
+
+
+def matrix_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rotation angle (rad, in [0, pi]) between rotation matrices (..., 3, 3)."""
+    relative = np.swapaxes(np.asarray(a, dtype=np.float64), -1, -2) @ np.asarray(b, dtype=np.float64)
+    cosine = (np.trace(relative, axis1=-2, axis2=-1) - 1.0) / 2.0
+    return np.arccos(np.clip(cosine, -1.0, 1.0))
