@@ -5,7 +5,6 @@ import os
 import subprocess
 import sys
 from dataclasses import replace
-from pathlib import Path
 
 import h5py
 import numpy as np
@@ -16,7 +15,7 @@ from star_msgs_py.contract import ACTION_HORIZON, SIDES
 from star_msgs_py.taxels import default_layout
 from star_msgs_py.vectors import to_relative
 from star_teleop.dataset import layout
-from star_teleop.dataset.alignment import GapError, Stream, align, as_of, tick_times
+from star_teleop.dataset.alignment import GapError, Stream, as_of, tick_times
 from star_teleop.dataset.export import ExportError, export_episode, write_dataset_index
 from star_teleop.dataset.norm_stats import StatsAccumulator, compute_norm_stats
 from star_teleop.dataset.settings import ExportSettings

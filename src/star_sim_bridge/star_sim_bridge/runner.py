@@ -60,7 +60,6 @@ class SimRunner:
         self._requests: deque[tuple[Callable[[], object], threading.Event, list]] = deque()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._rtf_window: deque[tuple[float, int]] = deque(maxlen=200)
         self._bad_qacc = 0
         self.error: BaseException | None = None
 
@@ -188,7 +187,6 @@ class SimRunner:
             self.outputs.tactile(now, out["tactile"])
         if "episode_status" in out:
             self.outputs.episode_status(out["episode_status"])
-        self._rtf_window.append((time.monotonic(), now))
 
     def _anchor(self) -> None:
         self._wall0, self._sim0 = time.monotonic(), self.sim.time_ns
@@ -200,10 +198,3 @@ class SimRunner:
             time.sleep(delay)
         elif delay < -_BEHIND_RESYNC_S:
             self._anchor()
-
-    def real_time_factor(self) -> float:
-        """Sim seconds per wall second over the last ~200 steps (nan before two steps)."""
-        if len(self._rtf_window) < 2:
-            return float("nan")
-        (w0, s0), (w1, s1) = self._rtf_window[0], self._rtf_window[-1]
-        return (s1 - s0) / 1e9 / (w1 - w0) if w1 > w0 else float("nan")

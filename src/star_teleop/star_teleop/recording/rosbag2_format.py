@@ -24,9 +24,6 @@ ROSBAG2_METADATA_NAME = "rosbag2"
 ROS_DISTRO = "jazzy"
 INFINITE_NS = 9_223_372_036_854_775_807  # RMW_DURATION_INFINITE
 
-QOS_KEYS = ("history", "depth", "reliability", "durability", "deadline", "lifespan",
-            "liveliness", "liveliness_lease_duration", "avoid_ros_namespace_conventions")
-
 
 def duration_yaml(nanoseconds: int) -> dict[str, int]:
     """An rmw_time_t as rosbag2 writes it: ``{sec, nsec}``."""

@@ -79,11 +79,6 @@ class SyntheticRobot:
         pixels[0, :8, 0] = np.frombuffer(int(t_ns).to_bytes(8, "little"), dtype=np.uint8)
         return pixels
 
-    @staticmethod
-    def image_stamp(pixels: np.ndarray) -> int:
-        """The stamp written into an image's first pixels by ``image`` (survives no resize)."""
-        return int.from_bytes(bytes(np.ascontiguousarray(pixels[0, :8, 0])), "little")
-
     # -- messages -----------------------------------------------------------------------------
     def message(self, key: str, t_ns: int):
         """The contract message of stream ``key`` at ``t_ns``."""
