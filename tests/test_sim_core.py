@@ -153,14 +153,15 @@ def test_ee_command_reaches_a_reachable_target_and_approaches_an_unreachable_one
     start = sim.ee_pose("left")
     target = start.copy()
     target[:3] += [0.06, -0.05, -0.10]
-    assert sim.command_ee("left", target).converged
+    reachable = sim.command_ee("left", target)
+    assert reachable.converged and not reachable.out_of_reach
     for _ in range(1000):
         sim.step()
     assert np.linalg.norm(sim.ee_pose("left")[:3] - target[:3]) < 0.005
     far = target.copy()
     far[:3] = [2.0, 1.0, 1.0]
     result = sim.command_ee("left", far)
-    assert not result.converged and result.position_error > 0.5
+    assert not result.converged and result.position_error > 0.5 and result.out_of_reach
     low, high = sim.ik["left"].lower, sim.ik["left"].upper
     assert np.all(result.q_arm >= low) and np.all(result.q_arm <= high)
 

@@ -18,6 +18,9 @@ from star_msgs_py.contract import BASE_FRAME, hand_frame
 
 from .description.robot import arm_joint_names
 
+OUT_OF_REACH_M = 0.005       # an IK result this far from its target counts as out of reach
+OUT_OF_REACH_RAD = 0.05
+
 
 @dataclass(frozen=True)
 class IkParams:
@@ -39,6 +42,11 @@ class IkResult:
     position_error: float      # m
     orientation_error: float   # rad
     converged: bool
+
+    @property
+    def out_of_reach(self) -> bool:
+        """The arm's limits keep it clearly short of the target (more than 5 mm or 0.05 rad)."""
+        return self.position_error > OUT_OF_REACH_M or self.orientation_error > OUT_OF_REACH_RAD
 
 
 class RobotKinematics:

@@ -38,8 +38,6 @@ from .tasks.spec import TaskSpecError
 
 DESCRIPTION = "MuJoCo simulation of the STAR robot publishing every contract topic."
 _THROTTLE_S = 2.0
-_UNREACHABLE_M = 0.005      # warn when IK ends farther than this from the target
-_UNREACHABLE_RAD = 0.05
 
 
 class SimNode(Node):
@@ -105,7 +103,7 @@ class SimNode(Node):
                 f"{msg.header.frame_id!r} is not {BASE_FRAME!r}", throttle_duration_sec=_THROTTLE_S)
             return
         result = self.runner.command(lambda sim: sim.command_ee(side, pose))
-        if result.position_error > _UNREACHABLE_M or result.orientation_error > _UNREACHABLE_RAD:
+        if result.out_of_reach:
             self.get_logger().warning(
                 f"{side}_arm/ee_command out of reach: moving to the closest pose the arm's joint "
                 f"limits allow, {result.position_error * 1000:.1f} mm and "
