@@ -4,8 +4,8 @@ import pytest
 from sensor_msgs.msg import JointState
 
 from star_msgs_py.contract import hand_joint_names
-from star_msgs_py.errors import MissingNameError, NonFiniteError, ShapeError
-from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
+from star_msgs_py.errors import ContractError, MissingNameError, NonFiniteError, ShapeError
+from star_msgs_py.joint_codec import decode_joint_state, decode_named_positions, encode_joint_state
 from star_msgs_py.pose_codec import decode_pose, decode_twist, encode_pose, encode_twist
 
 
@@ -87,3 +87,12 @@ def test_twist_round_trip_and_nan():
     msg.angular.z = float("nan")
     with pytest.raises(NonFiniteError):
         decode_twist(msg)
+
+
+def test_named_positions_of_a_partial_command():
+    names, positions = decode_named_positions(encode_joint_state(["b", "a"], [2.0, 1.0]))
+    assert names == ["b", "a"] and positions.tolist() == [2.0, 1.0]
+    for bad in (JointState(), JointState(name=["a"], velocity=[0.1]),
+                JointState(name=["a"], position=[float("inf")])):
+        with pytest.raises(ContractError):
+            decode_named_positions(bad)

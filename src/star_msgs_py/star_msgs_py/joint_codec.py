@@ -49,6 +49,16 @@ def decode_joint_state(msg: JointState, names: Sequence[str], field: str = "posi
     return values[[index[n] for n in names]]
 
 
+def decode_named_positions(msg: JointState) -> tuple[list[str], np.ndarray]:
+    """All ``(names, positions)`` of a JointState that may name any subset of joints (e.g. a
+    partial joint command); no names, a position missing for a name, duplicates or NaN raise."""
+    index = joint_index(msg)
+    if not index or len(msg.position) != len(index):
+        raise ShapeError(f"needs one position per name, got {len(index)} names "
+                         f"and {len(msg.position)} positions")
+    return list(msg.name), np.asarray(msg.position, dtype=np.float64)
+
+
 def joint_index(msg: JointState) -> dict[str, int]:
     """Name -> index of a JointState after checking its arrays are consistent and finite."""
     names = list(msg.name)

@@ -24,7 +24,7 @@ from star_msgs_py.contract import BASE_FRAME, CAMERAS, SIDES, SIM_NODE_NAME, han
 from star_msgs_py.episode_codec import EpisodeStatus, encode_episode_status
 from star_msgs_py.errors import ContractError
 from star_msgs_py.image_codec import camera_info, encode_image
-from star_msgs_py.joint_codec import encode_joint_state, joint_index
+from star_msgs_py.joint_codec import decode_named_positions, encode_joint_state
 from star_msgs_py.pose_codec import decode_pose, decode_twist, encode_pose
 from star_msgs_py.qos import qos_for
 from star_msgs_py.runtime import node_main, service_parameter, topic_parameter
@@ -112,17 +112,13 @@ class SimNode(Node):
 
     def _on_joint_command(self, side: str, msg) -> None:
         try:
-            joint_index(msg)
-            if len(msg.position) != len(msg.name) or not msg.name:
-                raise ContractError(f"needs one position per name, got {len(msg.name)} names "
-                                    f"and {len(msg.position)} positions")
+            names, positions = decode_named_positions(msg)
         except ContractError as exc:
             self.rejected[f"{side}_hand/joint_command"] += 1
             self.get_logger().warning(f"{side}_hand/joint_command rejected, last command holds: "
                                       f"{exc}", throttle_duration_sec=_THROTTLE_S)
             return
-        report = self.runner.command(
-            lambda sim: sim.command_hand(side, list(msg.name), np.asarray(msg.position)))
+        report = self.runner.command(lambda sim: sim.command_hand(side, names, positions))
         if not report.applied:
             self.rejected[f"{side}_hand/joint_command"] += 1
         if report.unknown:
