@@ -10,6 +10,7 @@ from star_sim_bridge.config import RenderSettings, SimConfig
 from star_sim_bridge.description.robot import camera_site
 from star_sim_bridge.rendering import CameraRig
 from star_sim_bridge.simulator import Simulation
+from star_sim_bridge.tasks import spec
 from star_sim_bridge.tasks.spec import TaskSpecError, available_tasks, load_task
 
 
@@ -33,6 +34,16 @@ def test_task_files_cover_the_papers_tasks():
     assert len(load_task("multi_object_grasping").subtask_names) == 8
     with pytest.raises(TaskSpecError, match="known tasks"):
         load_task("no_such_task")
+
+
+def test_malformed_task_files_raise_task_spec_errors(tmp_path, monkeypatch):
+    (tmp_path / "torn.yaml").write_text("objects: [1,\n")
+    (tmp_path / "empty.yaml").write_text("")
+    monkeypatch.setattr(spec, "task_dir", lambda: tmp_path)
+    with pytest.raises(TaskSpecError, match="not valid YAML"):
+        load_task("torn")
+    with pytest.raises(TaskSpecError, match="must be a mapping"):
+        load_task("empty")
 
 
 @pytest.mark.parametrize("task", ["earbud_flipping", "stacked_book_retrieval"])

@@ -149,6 +149,11 @@ class SimNode(Node):
         except (TaskSpecError, ValueError) as exc:
             response.success, response.message = False, f"reset failed, episode unchanged: {exc}"
             return response
+        except Exception as exc:   # e.g. the loop timed out: answer, and keep the node serving
+            response.success = False
+            response.message = f"reset failed: {type(exc).__name__}: {exc}"
+            self.get_logger().error(response.message)
+            return response
         response.success, response.message = True, f"reset to task {task!r} seed {seed}"
         self.get_logger().info(response.message)
         return response

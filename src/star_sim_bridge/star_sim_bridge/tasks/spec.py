@@ -73,8 +73,13 @@ def load_task(name: str) -> TaskSpec:
     path = task_dir() / f"{name}.yaml"
     if not path.is_file():
         raise TaskSpecError(f"unknown task {name!r}; known tasks: {available_tasks()}")
-    with open(path, encoding="utf-8") as handle:
-        doc = yaml.safe_load(handle)
+    try:
+        with open(path, encoding="utf-8") as handle:
+            doc = yaml.safe_load(handle)
+    except yaml.YAMLError as exc:
+        raise TaskSpecError(f"{path}: not valid YAML ({exc})") from None
+    if not isinstance(doc, dict):
+        raise TaskSpecError(f"{path}: a task file must be a mapping, got {type(doc).__name__}")
     try:
         return _parse(doc, path)
     except (KeyError, TypeError, ValueError) as exc:
