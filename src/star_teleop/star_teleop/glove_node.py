@@ -250,6 +250,12 @@ class GloveTeleopNode(Node):
                 self.get_logger().warning(f"{state.side} retargeting failed: {exc}",
                                           throttle_duration_sec=WARN_PERIOD_S)
                 continue
+            except Exception as exc:           # a solver bug must not end this side's worker
+                state.stats.rejected += 1
+                self.get_logger().error(f"{state.side} retargeting failed: "
+                                        f"{type(exc).__name__}: {exc}",
+                                        throttle_duration_sec=WARN_PERIOD_S)
+                continue
             state.stats.solved += 1
             state.stats.solve_times_s.append(state.retargeter.report.solve_time_s)
             stamp_ns = stamp_ns or self.get_clock().now().nanoseconds
