@@ -112,6 +112,17 @@ class RosHarness:
             time.sleep(period)
         return inbox.wait_for(count, timeout=1.0)
 
+    def publish_while(self, publisher, msg, predicate: Callable[[], bool], timeout: float = 10.0,
+                      what: str = "effect", period: float = 0.05) -> None:
+        """Publish ``msg`` every ``period`` while ``predicate()`` holds: a best-effort sample may
+        be dropped, so it is resent until its effect shows."""
+        deadline = time.monotonic() + timeout
+        while predicate():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"{publisher.topic_name}: no {what} within {timeout} s")
+            publisher.publish(msg)
+            time.sleep(period)
+
     def close(self) -> None:
         self._spin.stop()
         for node in reversed(self._nodes):

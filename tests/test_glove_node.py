@@ -142,8 +142,10 @@ def test_nan_and_incomplete_glove_messages_are_rejected_and_the_node_keeps_servi
     names = operator.glove.joint_names
     bad = [JointState(name=names, position=[float("nan")] * len(names)),
            JointState(name=names[:5], position=[0.1] * 5)]
-    for msg in bad:
-        operator.pub_glove.publish(msg)
+    for msg in bad:                    # the glove topic is best effort: resend until rejected
+        before = node.stats(SIDE).rejected
+        ros.publish_while(operator.pub_glove, msg, lambda b=before: node.stats(SIDE).rejected == b,
+                          10, "rejection of a bad glove message")
     ros.wait_until(lambda: node.stats(SIDE).rejected >= 2, 10, "both bad messages rejected")
     for msg in hand.messages[-5:]:
         assert np.all(np.isfinite(msg.position))
@@ -157,7 +159,7 @@ def test_episode_buttons_fail_clearly_without_a_recorder_and_call_it_when_presen
     node, operator, hand, arm = teleop
     buttons = node.config.paddle.buttons
     operator.press(buttons["start_episode"])
-    ros.wait_until(lambda: "is not available" in capfd.readouterr().err or False, 10,
+    ros.wait_until(lambda: "is not available" in capfd.readouterr().err, 10,
                    "the 'recorder not available' error")
     solved = node.stats(SIDE).solved
     ros.wait_until(lambda: node.stats(SIDE).solved > solved + 5, 10, "the node still solving")
