@@ -5,15 +5,23 @@ import pytest
 from mcap.writer import Writer
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
-from sensor_msgs.msg import JointState, Joy
+from sensor_msgs.msg import Joy
 
 from star_msgs_py.contract import topic
 from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
 from star_msgs_py.pose_codec import encode_pose
 from star_msgs_py.qos import subscriber_qos
-from star_teleop.replay_node import ReplayNode
+from star_msgs_py.stamps import stamp_to_ns
+from star_teleop.replay_node import STREAMS, ReplayNode
 
 GLOVE_NAMES = [f"right_glove_j{i}" for i in range(3)]
+
+
+def subscribe_all(ros):
+    """An inbox on every replayed stream: the node waits for a subscriber on each before it
+    plays, so a stream nobody hears would hold the start back by ``wait_for_subscribers_s``."""
+    return {key: ros.subscribe(topic(key).name, topic(key).msg_type, subscriber_qos(topic(key)))
+            for key in STREAMS}
 
 
 def write_session(path, count=30, period_s=0.02):
@@ -43,8 +51,8 @@ def write_session(path, count=30, period_s=0.02):
 def test_replays_an_mcap_in_order_at_its_pace(ros, tmp_path):
     path = tmp_path / "session_0.mcap"
     write_session(path)
-    glove = ros.subscribe(topic("glove/right").name, JointState, subscriber_qos(topic("glove/right")))
-    paddle = ros.subscribe(topic("paddle").name, Joy, subscriber_qos(topic("paddle")))
+    inboxes = subscribe_all(ros)
+    glove, paddle = inboxes["glove/right"], inboxes["paddle"]
     node = ros.add(ReplayNode(context=ros.context, parameter_overrides=[
         Parameter("mcap_path", value=str(path)), Parameter("restamp", value=False),
         Parameter("delay_s", value=2.0)]))
@@ -61,10 +69,8 @@ def test_replays_an_mcap_in_order_at_its_pace(ros, tmp_path):
 
 
 def test_generated_session_drives_every_stream(ros):
-    inboxes = {key: ros.subscribe(topic(key).name, cls, subscriber_qos(topic(key)))
-               for key, cls in (("glove/left", JointState), ("glove/right", JointState),
-                                ("tracker/left", "geometry_msgs/msg/PoseStamped"),
-                                ("paddle", Joy))}
+    inboxes = subscribe_all(ros)
+    before = ros.probe.get_clock().now().nanoseconds
     node = ros.add(ReplayNode(context=ros.context, parameter_overrides=[
         Parameter("motion", value="session"), Parameter("duration_s", value=1.0),
         Parameter("rate_hz", value=30.0), Parameter("delay_s", value=2.0)]))
@@ -73,8 +79,7 @@ def test_generated_session_drives_every_stream(ros):
         inbox.wait_for(3, timeout=10)
     assert len(inboxes["glove/left"].last.name) == 21
     now = ros.probe.get_clock().now().nanoseconds
-    assert abs(now - (inboxes["glove/right"].last.header.stamp.sec * 1e9
-                      + inboxes["glove/right"].last.header.stamp.nanosec)) < 5e9, "restamped"
+    assert before <= stamp_to_ns(inboxes["glove/right"].last.header.stamp) <= now, "restamped"
 
 
 def test_replay_needs_exactly_one_source(ros):
