@@ -113,7 +113,7 @@ def test_the_paddle_records_an_episode_with_the_real_recorder(ros, tmp_path):
     ros.wait_until(lambda: recorder.recorder.recording is not None, 20, "the episode to start")
     stream(1.5)
     press(buttons["stop_episode"])
-    ros.wait_until(lambda: not recorder.recorder.recording is not None, 20, "the episode to stop")
+    ros.wait_until(lambda: recorder.recorder.recording is None, 20, "the episode to stop")
 
     files = list(tmp_path.glob("*/*_0.mcap"))
     assert len(files) == 1, files
