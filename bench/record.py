@@ -42,21 +42,6 @@ def machine_busy() -> tuple[float, float]:
     return sum(values) - idle, sum(values)
 
 
-def trigger(node, name: str):
-    from std_srvs.srv import Trigger
-
-    client = node.create_client(Trigger, name)
-    if not client.wait_for_service(timeout_sec=60.0):
-        raise RuntimeError(f"{name} not available")
-    future = client.call_async(Trigger.Request())
-    deadline = time.monotonic() + 300
-    while not future.done():
-        if time.monotonic() > deadline:
-            raise RuntimeError(f"{name} did not answer")
-        time.sleep(0.01)
-    return future.result()
-
-
 def read_sample(path: Path, max_bytes: float):
     """The first ``max_bytes`` of messages of a recorded file: (topic, log, publish, data)."""
     from mcap.reader import make_reader
@@ -130,9 +115,10 @@ def main() -> None:
     claim_domain_id()
     import rclpy
     from rclpy.node import Node
+    from std_srvs.srv import Trigger
 
     from star_msgs_py.contract import SERVICES, TOPICS
-    from star_msgs_py.runtime import SpinThread
+    from star_msgs_py.runtime import SpinThread, call_service
     from star_teleop.recording.episode_metadata import STATS_RECORD, last_record, parse_stats_record
     from star_teleop.recording.episode_writer import RecordedTopic
     from star_teleop.recording.message_definitions import message_definition
@@ -153,13 +139,13 @@ def main() -> None:
     try:
         publisher = ContractTrafficPublisher(node, keys, SyntheticRobot(seed=0, image_scale=1.0))
         publisher.wait_for_subscribers(60.0)
-        started = trigger(node, SERVICES["recorder/start"].name)
+        started = call_service(node, Trigger, SERVICES["recorder/start"].name, timeout_s=300.0)
         if not started.success:
             raise RuntimeError(started.message)
         load_before = os.getloadavg()
         cpu0, busy0, wall0 = cpu_seconds(recorder.pid), machine_busy(), time.monotonic()
         publisher.run(args.duration)
-        stopped = trigger(node, SERVICES["recorder/stop"].name)
+        stopped = call_service(node, Trigger, SERVICES["recorder/stop"].name, timeout_s=300.0)
         cpu1, busy1, wall1 = cpu_seconds(recorder.pid), machine_busy(), time.monotonic()
         load_after = os.getloadavg()
         if not stopped.success:

@@ -99,13 +99,20 @@ def stage_sim(sim_seconds: float = 3.0) -> str:
     spin = SpinThread([sim, probe], context=context).start()
     try:
         start_ns = sim.runner.sim.time_ns
+        deadline = time.monotonic() + 60.0
         while not poses:
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"no {pose_spec.name} from the sim within 60 s "
+                                   f"(sim error: {sim.runner.error!r})")
             time.sleep(0.01)
         target = decode_pose(poses[-1])
         target[:3] += [-0.03, 0.12, 0.02]        # toward the book row, short of it
         command.publish(encode_pose(target, frame_id=BASE_FRAME))
         wall = time.monotonic()
         while sim.runner.sim.time_ns - start_ns < sim_seconds * 1e9:
+            if time.monotonic() - wall > 600.0:
+                raise RuntimeError(f"the sim did not advance {sim_seconds} s within 10 min "
+                                   f"(sim error: {sim.runner.error!r})")
             time.sleep(0.05)
         wall = time.monotonic() - wall
         seconds = (sim.runner.sim.time_ns - start_ns) / 1e9
@@ -213,7 +220,7 @@ def stage_record() -> str:
     from std_srvs.srv import Trigger
 
     from star_msgs_py.contract import SERVICES
-    from star_msgs_py.runtime import SpinThread
+    from star_msgs_py.runtime import SpinThread, call_service
     from star_teleop.dataset.export import export_episode, write_dataset_index
     from star_teleop.dataset.settings import ExportSettings
     from star_teleop.record_node import RecorderNode
@@ -233,12 +240,7 @@ def stage_record() -> str:
     spin = SpinThread([recorder, node], context=context).start()
 
     def call(key: str):
-        client = node.create_client(Trigger, SERVICES[key].name)
-        client.wait_for_service(timeout_sec=10.0)
-        future = client.call_async(Trigger.Request())
-        while not future.done():
-            time.sleep(0.01)
-        return future.result()
+        return call_service(node, Trigger, SERVICES[key].name, timeout_s=30.0)
     try:
         traffic.wait_for_subscribers(20.0)
         traffic.run(0.2)  # the latched instruction (and some traffic) before the episode

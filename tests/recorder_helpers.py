@@ -10,6 +10,7 @@ from std_srvs.srv import Trigger
 
 from star_msgs_py.contract import SERVICES, TOPICS
 from star_msgs_py.qos import qos_for
+from star_msgs_py.runtime import call_service
 from star_teleop.recording.synthetic_traffic import SyntheticRobot
 
 
@@ -21,12 +22,7 @@ def recorder_parameters(output_dir: Path, **extra) -> list[Parameter]:
 
 def call_trigger(ros, key: str, timeout: float = 30.0) -> Trigger.Response:
     """Call one of the contract's recorder services and wait for the answer."""
-    client = ros.probe.create_client(Trigger, SERVICES[key].name)
-    assert client.wait_for_service(timeout_sec=timeout), f"{SERVICES[key].name} not available"
-    future = client.call_async(Trigger.Request())
-    ros.wait_until(future.done, timeout, f"{SERVICES[key].name} response")
-    ros.probe.destroy_client(client)
-    return future.result()
+    return call_service(ros.probe, Trigger, SERVICES[key].name, timeout_s=timeout)
 
 
 class TrafficPublisher:

@@ -8,6 +8,7 @@ import fcntl
 import os
 import sys
 import threading
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -75,6 +76,27 @@ def _name_parameter(node, param: str, default: str) -> str:
     if not node.has_parameter(param):
         node.declare_parameter(param, default)
     return node.get_parameter(param).value
+
+
+def call_service(node, srv_type: type, name: str, request=None, *, timeout_s: float = 30.0):
+    """Call service ``name`` from ``node`` (spun by another thread) and return the response.
+
+    Raises TimeoutError when the service does not appear, or does not answer, within
+    ``timeout_s`` each; the client is destroyed either way.
+    """
+    client = node.create_client(srv_type, name)
+    try:
+        if not client.wait_for_service(timeout_sec=timeout_s):
+            raise TimeoutError(f"service {name} is not available within {timeout_s} s")
+        future = client.call_async(srv_type.Request() if request is None else request)
+        deadline = time.monotonic() + timeout_s
+        while not future.done():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"service {name} did not answer within {timeout_s} s")
+            time.sleep(0.01)
+        return future.result()
+    finally:
+        node.destroy_client(client)
 
 
 class SpinThread:
