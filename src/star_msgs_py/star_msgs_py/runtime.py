@@ -78,7 +78,8 @@ def _name_parameter(node, param: str, default: str) -> str:
     return node.get_parameter(param).value
 
 
-def call_service(node, srv_type: type, name: str, request=None, *, timeout_s: float = 30.0):
+def call_service(node, srv_type: type, name: str, request: object | None = None, *,
+                 timeout_s: float = 30.0) -> object:
     """Call service ``name`` from ``node`` (spun by another thread) and return the response.
 
     Raises TimeoutError when the service does not appear, or does not answer, within

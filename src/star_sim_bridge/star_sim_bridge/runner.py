@@ -12,7 +12,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from typing import Protocol
+from typing import Protocol, TypeVar
 
 import mujoco
 import numpy as np
@@ -26,6 +26,7 @@ from .simulator import Simulation
 
 _BEHIND_RESYNC_S = 0.25   # real-time mode: further behind than this, stop trying to catch up
 _MAX_FAILED_STEPS = 100   # consecutive failing steps before the loop gives up
+T = TypeVar("T")
 
 
 class Outputs(Protocol):
@@ -87,7 +88,7 @@ class SimRunner:
                                      self.outputs.warning)
 
     # -- requests from other threads -------------------------------------------------------------
-    def command(self, fn: Callable[[Simulation], object]):
+    def command(self, fn: Callable[[Simulation], T]) -> T:
         """Run ``fn(sim)`` between two physics steps (from any thread) and return its result."""
         with self.lock:
             return fn(self.sim)

@@ -177,14 +177,15 @@ class SimNode(Node):
     def clock(self, stamp_ns: int) -> None:
         self._send("clock", Clock(clock=ns_to_stamp(stamp_ns)))
 
-    def joint_states(self, stamp_ns, names, positions, velocities) -> None:
+    def joint_states(self, stamp_ns: int, names: list[str], positions: np.ndarray,
+                     velocities: np.ndarray) -> None:
         self._send("joint_states", encode_joint_state(names, positions, velocities, stamp_ns=stamp_ns))
 
-    def ee_poses(self, stamp_ns, poses) -> None:
+    def ee_poses(self, stamp_ns: int, poses: dict[str, np.ndarray]) -> None:
         for side, pose in poses.items():
             self._send(f"{side}_arm/ee_pose", encode_pose(pose, stamp_ns=stamp_ns, frame_id=BASE_FRAME))
 
-    def tactile(self, stamp_ns, readings) -> None:
+    def tactile(self, stamp_ns: int, readings: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
         for side, (forces, positions) in readings.items():
             self._send(f"{side}_hand/tactile", encode_tactile(
                 forces, positions, stamp_ns=stamp_ns, frame_id=hand_frame(side)))
