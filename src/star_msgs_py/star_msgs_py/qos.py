@@ -48,8 +48,9 @@ def qos_for(spec_or_kind: TopicSpec | QosKind) -> QoSProfile:
 def subscriber_qos(spec_or_kind: TopicSpec | QosKind) -> QoSProfile:
     """QoS for a subscriber that must match any publisher of the topic.
 
-    Best-effort subscribers match both reliable and best-effort publishers; the latched
-    instruction and the clock keep their own profiles.
+    Sensor and state topics get a best-effort subscriber (it matches reliable and best-effort
+    publishers alike); commands stay reliable, and the latched instruction and the clock keep
+    their own profiles.
     """
     kind = spec_or_kind.qos if isinstance(spec_or_kind, TopicSpec) else spec_or_kind
     if kind in ("latched", "clock", "command"):
