@@ -90,7 +90,7 @@ class HandKinematics:
         for k, frame in enumerate(self.tip_frame_ids):
             self._poses[k] = pin.updateFramePlacement(self.model, self.data, frame).homogeneous
         world = self.data.J                                   # (6, nv), spatial, world origin
-        lever = np.einsum("ijk,fk->fij", _LEVI_CIVITA, self.positions)   # [p]x^T: w -> w x p
+        lever = np.einsum("ijk,fk->fij", LEVI_CIVITA, self.positions)   # [p]x^T: w -> w x p
         point = world[:3] + lever @ world[3:]                 # (5, 3, nv)
         np.matmul(point, self._tip_coupling, out=self.linear_jacobians)
         np.matmul(world[3:], self._tip_coupling, out=self.angular_jacobians)
@@ -153,4 +153,5 @@ def levi_civita() -> np.ndarray:
     return eps
 
 
-_LEVI_CIVITA = levi_civita()
+LEVI_CIVITA = levi_civita()
+"""The (3, 3, 3) permutation tensor, built once."""

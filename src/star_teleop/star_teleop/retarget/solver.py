@@ -23,7 +23,7 @@ import numpy as np
 from star_msgs_py.errors import ShapeError, require_finite
 
 from .dexpilot import NUM_VECTORS, SELECTION, AutoCloseConfig, DexPilotTargets, VectorWeights
-from .hand_kinematics import FINGERS, HandKinematics, levi_civita
+from .hand_kinematics import FINGERS, LEVI_CIVITA, HandKinematics
 
 _AXES = (2, 0)    # fingertip frame columns compared: z (along the finger), x (pad normal)
 _MIN_DAMPING, _MAX_DAMPING = 1e-3, 1e3     # Marquardt damping, relative to diag(H)
@@ -182,7 +182,7 @@ class Retargeter:
             robot_axes = rotations.reshape(-1)[self._axis_index]           # (m, 3)
             diff = (robot_axes - self._human_axes).reshape(-1)
             # d(R a)/dq = omega x (R a) = -[R a]x omega, and -[u]x_ij = eps_ijk u_k
-            skew = np.einsum("ijk,mk->mij", _LEVI_CIVITA, robot_axes)
+            skew = np.einsum("ijk,mk->mij", LEVI_CIVITA, robot_axes)
             axes_by_joint = (skew @ angular[self._axis_finger]).reshape(diff.size, -1)
             weighted = axes_by_joint * self._axis_row_weight[:, None]
             cost += 0.5 * float(self._axis_row_weight @ (diff * diff))
@@ -222,5 +222,3 @@ class Retargeter:
             require_finite(array, what)       # raises, naming the bad entries
         return array
 
-
-_LEVI_CIVITA = levi_civita()
