@@ -73,7 +73,7 @@ def stage_sim(sim_seconds: float = 3.0) -> str:
     from rclpy.node import Node
     from rclpy.parameter import Parameter
 
-    from star_msgs_py.contract import CAMERAS, TOPICS, message_class
+    from star_msgs_py.contract import BASE_FRAME, CAMERAS, TOPICS, message_class
     from star_msgs_py.image_codec import decode_image
     from star_msgs_py.pose_codec import decode_pose, encode_pose
     from star_msgs_py.qos import qos_for, subscriber_qos
@@ -99,13 +99,20 @@ def stage_sim(sim_seconds: float = 3.0) -> str:
     spin = SpinThread([sim, probe], context=context).start()
     try:
         start_ns = sim.runner.sim.time_ns
+        deadline = time.monotonic() + 60.0
         while not poses:
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"no {pose_spec.name} from the sim within 60 s "
+                                   f"(sim error: {sim.runner.error!r})")
             time.sleep(0.01)
         target = decode_pose(poses[-1])
         target[:3] += [-0.03, 0.12, 0.02]        # toward the book row, short of it
-        command.publish(encode_pose(target, frame_id="base_link"))
+        command.publish(encode_pose(target, frame_id=BASE_FRAME))
         wall = time.monotonic()
         while sim.runner.sim.time_ns - start_ns < sim_seconds * 1e9:
+            if time.monotonic() - wall > 600.0:
+                raise RuntimeError(f"the sim did not advance {sim_seconds} s within 10 min "
+                                   f"(sim error: {sim.runner.error!r})")
             time.sleep(0.05)
         wall = time.monotonic() - wall
         seconds = (sim.runner.sim.time_ns - start_ns) / 1e9
@@ -139,10 +146,11 @@ def stage_teleop() -> str:
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
 
-    from star_msgs_py.contract import SIDES, hand_joint_names, topic
+    from star_msgs_py.contract import BASE_FRAME, SIDES, hand_joint_names, topic
     from star_msgs_py.joint_codec import decode_joint_state
     from star_msgs_py.pose_codec import encode_pose
     from star_msgs_py.qos import qos_for, subscriber_qos
+    from star_msgs_py.rotations import matrix_angle
     from star_msgs_py.runtime import SpinThread
     from star_msgs_py.stamps import stamp_to_ns
     from star_teleop.glove.model import GloveKinematics
@@ -169,7 +177,7 @@ def stage_teleop() -> str:
     ee_pubs = {s: probe.create_publisher(PoseStamped, topic(f"{s}_arm/ee_pose").name, qos_for("state"))
                for s in SIDES}
     probe.create_timer(1 / 30, lambda: [p.publish(encode_pose(np.array([0.4, 0.25 if s == "left" else -0.25,
-                                                                         0.9, 0, 0, 0, 1.0]), frame_id="base_link"))
+                                                                         0.9, 0, 0, 0, 1.0]), frame_id=BASE_FRAME))
                                         for s, p in ee_pubs.items()])
     teleop = GloveTeleopNode(context=context)
     replay = ReplayNode(context=context, parameter_overrides=[
@@ -194,7 +202,7 @@ def stage_teleop() -> str:
             human_p, human_r = gloves[s].fingertips(glove_in[s][stamp_to_ns(m.header.stamp)])
             robot_p, robot_r = kin.forward(decode_joint_state(m, hand_joint_names(s)))
             errors.append(1e3 * np.linalg.norm(robot_p - human_p, axis=1).mean())
-            thumb.append(np.degrees(np.arccos(np.clip((np.trace(robot_r[0].T @ human_r[0]) - 1) / 2, -1, 1))))
+            thumb.append(np.degrees(matrix_angle(robot_r[0], human_r[0])))
         parts.append(f"{s}: {len(live) / seconds:.0f} Hz hand, {arm_commands[s] / seconds:.0f} Hz arm commands, "
                      f"fingertip error {np.mean(errors):.1f} mm, thumb {np.mean(thumb):.1f} deg, "
                      f"solve median {1e3 * np.median(stats[s].solve_times_s):.2f} ms")
@@ -212,7 +220,7 @@ def stage_record() -> str:
     from std_srvs.srv import Trigger
 
     from star_msgs_py.contract import SERVICES
-    from star_msgs_py.runtime import SpinThread
+    from star_msgs_py.runtime import SpinThread, call_service
     from star_teleop.dataset.export import export_episode, write_dataset_index
     from star_teleop.dataset.settings import ExportSettings
     from star_teleop.record_node import RecorderNode
@@ -232,12 +240,7 @@ def stage_record() -> str:
     spin = SpinThread([recorder, node], context=context).start()
 
     def call(key: str):
-        client = node.create_client(Trigger, SERVICES[key].name)
-        client.wait_for_service(timeout_sec=10.0)
-        future = client.call_async(Trigger.Request())
-        while not future.done():
-            time.sleep(0.01)
-        return future.result()
+        return call_service(node, Trigger, SERVICES[key].name, timeout_s=30.0)
     try:
         traffic.wait_for_subscribers(20.0)
         traffic.run(0.2)  # the latched instruction (and some traffic) before the episode

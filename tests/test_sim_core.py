@@ -10,6 +10,7 @@ from star_sim_bridge.config import RenderSettings, SimConfig
 from star_sim_bridge.description.robot import camera_site
 from star_sim_bridge.rendering import CameraRig
 from star_sim_bridge.simulator import Simulation
+from star_sim_bridge.tasks import spec
 from star_sim_bridge.tasks.spec import TaskSpecError, available_tasks, load_task
 
 
@@ -33,6 +34,16 @@ def test_task_files_cover_the_papers_tasks():
     assert len(load_task("multi_object_grasping").subtask_names) == 8
     with pytest.raises(TaskSpecError, match="known tasks"):
         load_task("no_such_task")
+
+
+def test_malformed_task_files_raise_task_spec_errors(tmp_path, monkeypatch):
+    (tmp_path / "torn.yaml").write_text("objects: [1,\n")
+    (tmp_path / "empty.yaml").write_text("")
+    monkeypatch.setattr(spec, "task_dir", lambda: tmp_path)
+    with pytest.raises(TaskSpecError, match="not valid YAML"):
+        load_task("torn")
+    with pytest.raises(TaskSpecError, match="must be a mapping"):
+        load_task("empty")
 
 
 @pytest.mark.parametrize("task", ["earbud_flipping", "stacked_book_retrieval"])
@@ -153,14 +164,15 @@ def test_ee_command_reaches_a_reachable_target_and_approaches_an_unreachable_one
     start = sim.ee_pose("left")
     target = start.copy()
     target[:3] += [0.06, -0.05, -0.10]
-    assert sim.command_ee("left", target).converged
+    reachable = sim.command_ee("left", target)
+    assert reachable.converged and not reachable.out_of_reach
     for _ in range(1000):
         sim.step()
     assert np.linalg.norm(sim.ee_pose("left")[:3] - target[:3]) < 0.005
     far = target.copy()
     far[:3] = [2.0, 1.0, 1.0]
     result = sim.command_ee("left", far)
-    assert not result.converged and result.position_error > 0.5
+    assert not result.converged and result.position_error > 0.5 and result.out_of_reach
     low, high = sim.ik["left"].lower, sim.ik["left"].upper
     assert np.all(result.q_arm >= low) and np.all(result.q_arm <= high)
 

@@ -12,7 +12,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from typing import Protocol
+from typing import Protocol, TypeVar
 
 import mujoco
 import numpy as np
@@ -26,6 +26,7 @@ from .simulator import Simulation
 
 _BEHIND_RESYNC_S = 0.25   # real-time mode: further behind than this, stop trying to catch up
 _MAX_FAILED_STEPS = 100   # consecutive failing steps before the loop gives up
+T = TypeVar("T")
 
 
 class Outputs(Protocol):
@@ -60,7 +61,6 @@ class SimRunner:
         self._requests: deque[tuple[Callable[[], object], threading.Event, list]] = deque()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._rtf_window: deque[tuple[float, int]] = deque(maxlen=200)
         self._bad_qacc = 0
         self.error: BaseException | None = None
 
@@ -88,7 +88,7 @@ class SimRunner:
                                      self.outputs.warning)
 
     # -- requests from other threads -------------------------------------------------------------
-    def command(self, fn: Callable[[Simulation], object]):
+    def command(self, fn: Callable[[Simulation], T]) -> T:
         """Run ``fn(sim)`` between two physics steps (from any thread) and return its result."""
         with self.lock:
             return fn(self.sim)
@@ -188,7 +188,6 @@ class SimRunner:
             self.outputs.tactile(now, out["tactile"])
         if "episode_status" in out:
             self.outputs.episode_status(out["episode_status"])
-        self._rtf_window.append((time.monotonic(), now))
 
     def _anchor(self) -> None:
         self._wall0, self._sim0 = time.monotonic(), self.sim.time_ns
@@ -200,10 +199,3 @@ class SimRunner:
             time.sleep(delay)
         elif delay < -_BEHIND_RESYNC_S:
             self._anchor()
-
-    def real_time_factor(self) -> float:
-        """Sim seconds per wall second over the last ~200 steps (nan before two steps)."""
-        if len(self._rtf_window) < 2:
-            return float("nan")
-        (w0, s0), (w1, s1) = self._rtf_window[0], self._rtf_window[-1]
-        return (s1 - s0) / 1e9 / (w1 - w0) if w1 > w0 else float("nan")

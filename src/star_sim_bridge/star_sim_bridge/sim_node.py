@@ -24,7 +24,7 @@ from star_msgs_py.contract import BASE_FRAME, CAMERAS, SIDES, SIM_NODE_NAME, han
 from star_msgs_py.episode_codec import EpisodeStatus, encode_episode_status
 from star_msgs_py.errors import ContractError
 from star_msgs_py.image_codec import camera_info, encode_image
-from star_msgs_py.joint_codec import encode_joint_state, joint_index
+from star_msgs_py.joint_codec import decode_named_positions, encode_joint_state
 from star_msgs_py.pose_codec import decode_pose, decode_twist, encode_pose
 from star_msgs_py.qos import qos_for
 from star_msgs_py.runtime import node_main, service_parameter, topic_parameter
@@ -38,8 +38,6 @@ from .tasks.spec import TaskSpecError
 
 DESCRIPTION = "MuJoCo simulation of the STAR robot publishing every contract topic."
 _THROTTLE_S = 2.0
-_UNREACHABLE_M = 0.005      # warn when IK ends farther than this from the target
-_UNREACHABLE_RAD = 0.05
 
 
 class SimNode(Node):
@@ -105,7 +103,7 @@ class SimNode(Node):
                 f"{msg.header.frame_id!r} is not {BASE_FRAME!r}", throttle_duration_sec=_THROTTLE_S)
             return
         result = self.runner.command(lambda sim: sim.command_ee(side, pose))
-        if result.position_error > _UNREACHABLE_M or result.orientation_error > _UNREACHABLE_RAD:
+        if result.out_of_reach:
             self.get_logger().warning(
                 f"{side}_arm/ee_command out of reach: moving to the closest pose the arm's joint "
                 f"limits allow, {result.position_error * 1000:.1f} mm and "
@@ -114,17 +112,13 @@ class SimNode(Node):
 
     def _on_joint_command(self, side: str, msg) -> None:
         try:
-            joint_index(msg)
-            if len(msg.position) != len(msg.name) or not msg.name:
-                raise ContractError(f"needs one position per name, got {len(msg.name)} names "
-                                    f"and {len(msg.position)} positions")
+            names, positions = decode_named_positions(msg)
         except ContractError as exc:
             self.rejected[f"{side}_hand/joint_command"] += 1
             self.get_logger().warning(f"{side}_hand/joint_command rejected, last command holds: "
                                       f"{exc}", throttle_duration_sec=_THROTTLE_S)
             return
-        report = self.runner.command(
-            lambda sim: sim.command_hand(side, list(msg.name), np.asarray(msg.position)))
+        report = self.runner.command(lambda sim: sim.command_hand(side, names, positions))
         if not report.applied:
             self.rejected[f"{side}_hand/joint_command"] += 1
         if report.unknown:
@@ -155,6 +149,11 @@ class SimNode(Node):
         except (TaskSpecError, ValueError) as exc:
             response.success, response.message = False, f"reset failed, episode unchanged: {exc}"
             return response
+        except Exception as exc:   # e.g. the loop timed out: answer, and keep the node serving
+            response.success = False
+            response.message = f"reset failed: {type(exc).__name__}: {exc}"
+            self.get_logger().error(response.message)
+            return response
         response.success, response.message = True, f"reset to task {task!r} seed {seed}"
         self.get_logger().info(response.message)
         return response
@@ -178,14 +177,15 @@ class SimNode(Node):
     def clock(self, stamp_ns: int) -> None:
         self._send("clock", Clock(clock=ns_to_stamp(stamp_ns)))
 
-    def joint_states(self, stamp_ns, names, positions, velocities) -> None:
+    def joint_states(self, stamp_ns: int, names: list[str], positions: np.ndarray,
+                     velocities: np.ndarray) -> None:
         self._send("joint_states", encode_joint_state(names, positions, velocities, stamp_ns=stamp_ns))
 
-    def ee_poses(self, stamp_ns, poses) -> None:
+    def ee_poses(self, stamp_ns: int, poses: dict[str, np.ndarray]) -> None:
         for side, pose in poses.items():
             self._send(f"{side}_arm/ee_pose", encode_pose(pose, stamp_ns=stamp_ns, frame_id=BASE_FRAME))
 
-    def tactile(self, stamp_ns, readings) -> None:
+    def tactile(self, stamp_ns: int, readings: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
         for side, (forces, positions) in readings.items():
             self._send(f"{side}_hand/tactile", encode_tactile(
                 forces, positions, stamp_ns=stamp_ns, frame_id=hand_frame(side)))
