@@ -57,12 +57,17 @@ def read_sample(path: Path, max_bytes: float):
 
 
 def raw_writer_seconds(sample, out: Path, topics) -> float:
-    """Bare mcap Writer on the same messages: same chunk size, no compression, fsync at close."""
+    """Bare mcap Writer on the same messages, configured like the recorder (chunk size, no
+    compression, chunk CRCs as in config/recorder.yaml), fsync at close."""
     from mcap.writer import CompressionType, Writer
 
+    from star_teleop.recording.settings import RecorderSettings
+
+    settings = RecorderSettings.from_file()
     start = time.perf_counter()
     with open(out, "wb") as handle:
-        writer = Writer(handle, chunk_size=4 << 20, compression=CompressionType.NONE)
+        writer = Writer(handle, chunk_size=int(settings.chunk_size_mb * (1 << 20)),
+                        compression=CompressionType.NONE, enable_crcs=settings.chunk_crc)
         writer.start(profile="ros2", library="bench")
         ids = {}
         for topic in topics:
