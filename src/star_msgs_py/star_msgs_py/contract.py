@@ -166,6 +166,10 @@ SERVICES: dict[str, ServiceSpec] = {
 SIM_NODE_NAME = "star_sim"
 """Node name of the simulator; its parameters ``task`` and ``seed`` choose what ``sim/reset`` loads."""
 
+POLICY_NODE_NAME = "star_policy"
+"""Node name of the policy node; its boolean parameter ``enabled`` starts and stops commanding
+(false: no commands; true again: it starts afresh from new observations)."""
+
 
 def service_class(srv_type: str) -> type:
     """Import a ROS service class from ``pkg/srv/Type``."""

@@ -88,3 +88,21 @@ def angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Rotation angle (rad, in [0, pi]) between unit quaternions."""
     dot = np.abs(np.sum(np.asarray(a) * np.asarray(b), axis=-1))
     return 2.0 * np.arccos(np.clip(dot, -1.0, 1.0))
+
+
+def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray | float) -> np.ndarray:
+    """Spherical linear interpolation from unit quaternion(s) ``a`` (t = 0) to ``b`` (t = 1) along
+    the shorter arc, ``w >= 0``; ``t`` broadcasts (e.g. (N, 1) against (4,))."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)
+    dot = np.sum(a * b, axis=-1, keepdims=True)
+    b = np.where(dot < 0.0, -b, b)
+    dot = np.abs(dot)
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    sin = np.sin(theta)
+    near = sin < 1e-6                       # (nearly) the same rotation: lerp is exact enough
+    wa = np.where(near, 1.0 - t, np.sin((1.0 - t) * theta) / np.where(near, 1.0, sin))
+    wb = np.where(near, t, np.sin(t * theta) / np.where(near, 1.0, sin))
+    q = wa * a + wb * b
+    return canonical(q / np.linalg.norm(q, axis=-1, keepdims=True))

@@ -214,12 +214,14 @@ class VTLAModel(nn.Module):
     # -- training -------------------------------------------------------------------------------
     def compute_loss(self, obs: Observation, actions: torch.Tensor,
                      future_tactile_forces: torch.Tensor | None = None, *,
-                     noise: torch.Tensor | None = None, tau: torch.Tensor | None = None
-                     ) -> dict[str, torch.Tensor]:
+                     noise: torch.Tensor | None = None, tau: torch.Tensor | None = None,
+                     action_valid: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         """Flow-matching loss (active action dims) plus the weighted future tactile loss.
 
         actions: (B, H, 64) normalized; future_tactile_forces: (B, 2, H, 268) taxel forces in
-        newtons at steps 1..H after the observation (needed when the recipe predicts them).
+        newtons at steps 1..H after the observation (needed when the recipe predicts them);
+        action_valid: (B, H) bool, False for chunk steps past the end of the episode (padding,
+        left out of the flow loss; default all valid).
         Returns ``{"loss", "flow", "future_tactile"}`` (the last only when predicted).
         """
         c, b = self.cfg, obs.batch_size
@@ -235,7 +237,15 @@ class VTLAModel(nn.Module):
         noisy, target = interpolate(actions, noise, tau)
         prefix = self.embed_prefix(obs)
         prefix_out, velocity = self._joint(prefix, noisy, tau)
-        flow = (velocity - target).pow(2)[..., self.action_mask].mean()
+        per_step = (velocity - target).pow(2)[..., self.action_mask].mean(dim=-1)   # (B, H)
+        if action_valid is None:
+            flow = per_step.mean()
+        else:
+            if tuple(action_valid.shape) != shape[:2]:
+                raise ShapeError(f"action_valid must have shape {shape[:2]}, got "
+                                 f"{tuple(action_valid.shape)}")
+            weight = action_valid.to(per_step.dtype)
+            flow = (per_step * weight).sum() / weight.sum().clamp(min=1.0)
         out = {"flow": flow, "loss": flow}
         if self.future_tactile is not None:
             if future_tactile_forces is None:

@@ -1,0 +1,32 @@
+# Training recipe for the `cpu` model preset (the CPU-deployable policy). The preset's recipe
+# wants a VTP-pretrained tactile encoder (tactile.vtp_checkpoint); until a VTP run exists this
+# recipe trains it from scratch (`wo_vtp`). Format: star_policy/training/config.py.
+model:
+  preset: cpu
+  ablation: wo_vtp
+  overrides: {}
+  sentencepiece_model: null
+data:
+  batch_size: 32
+  num_workers: 2
+  normalization: quantile
+optimizer:
+  lr: 3.0e-4
+  betas: [0.9, 0.95]
+  eps: 1.0e-8
+  weight_decay: 1.0e-4
+  grad_clip_norm: 1.0
+schedule:
+  warmup_steps: 500
+  warmup_start_factor: 0.0
+  decay_steps: 0
+  final_lr: 3.0e-6
+run:
+  steps: 20000
+  seed: 0
+  bf16: true
+  log_every: 50
+  save_every: 2000
+  keep_last: 3
+  device: cpu
+  num_threads: 0

@@ -1,0 +1,55 @@
+"""``star-train`` (``ros2 run star_policy train``): train the VTLA model on an exported dataset.
+
+::
+
+    star-train --dataset out/dataset --output runs/tiny --config tiny [--steps N] [--resume]
+
+The recipe is config/training/<config>.yaml (or a YAML path); flags override its ``run``
+section. Checkpoints land in ``<output>/checkpoints/<step>/`` (``last`` links the newest), in
+the format ``star-infer`` loads; ``<output>/metrics.jsonl`` logs every ``run.log_every`` steps.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from .config import load_train_config
+from .trainer import Trainer
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="star-train", description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--dataset", required=True, help="dataset directory made by star-export")
+    parser.add_argument("--output", required=True, help="run directory (checkpoints, metrics)")
+    parser.add_argument("--config", default="tiny",
+                        help="recipe name in config/training/ or a YAML path (default: tiny)")
+    parser.add_argument("--steps", type=int, help="train until this step (run.steps)")
+    parser.add_argument("--seed", type=int, help="run.seed")
+    parser.add_argument("--bf16", action=argparse.BooleanOptionalAction, default=None,
+                        help="bfloat16 autocast (run.bf16)")
+    parser.add_argument("--save-every", type=int, help="run.save_every")
+    parser.add_argument("--device", help="run.device, e.g. cpu or cuda")
+    parser.add_argument("--time-budget", type=float, metavar="SECONDS",
+                        help="stop (and checkpoint) after the step that uses up this much time")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue from <output>/checkpoints/last (same recipe and model)")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
+    config = load_train_config(args.config).with_overrides(
+        steps=args.steps, seed=args.seed, bf16=args.bf16, save_every=args.save_every,
+        device=args.device)
+    trainer = Trainer(config, args.dataset, args.output, resume=args.resume)
+    result = trainer.run(time_budget_s=args.time_budget)
+    last = result.history[-1] if result.history else {}
+    print(f"[train] done at step {result.steps}: loss {last.get('loss', float('nan')):.4g}; "
+          f"checkpoint {result.checkpoint}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,193 @@
+"""The training loop: AdamW, linear warmup + cosine decay, global-norm gradient clipping,
+optional bf16 autocast, seeded and exactly resumable.
+
+Determinism: the model is initialised from ``run.seed``; step s trains on the batch
+``StepBatchSampler`` assigns to s, with flow noise and times drawn from a generator seeded with
+(seed, s). Nothing depends on how many steps ran before in this process, so a run resumed from
+its checkpoint at step k continues exactly as the uninterrupted run would (tested).
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+
+from ..model.checkpoint import load_checkpoint
+from ..model.flow import sample_time
+from ..model.tokenizer import make_tokenizer
+from ..model.vtla import VTLAModel
+from .checkpoints import latest_checkpoint, load_training_state, save_training_checkpoint
+from .config import OptimizerSection, ScheduleSection, TrainConfig
+from .data import ChunkDataset, StepBatchSampler, TrainingBatch, collate, dataset_norm_stats
+
+METRICS_FILE = "metrics.jsonl"
+CONFIG_FILE = "train_config.yaml"
+
+
+def learning_rate(step: int, opt: OptimizerSection, sched: ScheduleSection, steps: int) -> float:
+    """Linear warmup to ``opt.lr`` over ``warmup_steps``, then cosine decay to ``final_lr``."""
+    warmup = sched.warmup_steps
+    if step < warmup:
+        start = opt.lr * sched.warmup_start_factor
+        return start + (opt.lr - start) * (step + 1) / warmup
+    decay = max((sched.decay_steps or steps) - warmup, 1)
+    progress = min((step - warmup) / decay, 1.0)
+    return sched.final_lr + (opt.lr - sched.final_lr) * 0.5 * (1.0 + math.cos(math.pi * progress))
+
+
+def step_noise(model: VTLAModel, batch: int, seed: int, step: int
+               ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Flow noise (B, H, 64) and times (B,) of training step ``step``, from (seed, step) alone."""
+    cfg = model.cfg
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(int(np.random.SeedSequence([seed, step]).generate_state(1)[0]))
+        noise = torch.randn(batch, cfg.action_horizon, cfg.action_dim)
+        tau = sample_time(batch, cfg.flow)
+    return noise.to(model.device), tau.to(model.device)
+
+
+@dataclass
+class TrainResult:
+    steps: int                                  # the step count reached
+    checkpoint: Path                            # the last checkpoint written
+    history: list[dict] = field(default_factory=list)   # one logged record per log period
+
+
+class Trainer:
+    """Trains a VTLA model on one dataset directory into a run directory."""
+
+    def __init__(self, config: TrainConfig, dataset_dir: str | Path, run_dir: str | Path, *,
+                 resume: bool = False, log: Callable[[str], None] = print):
+        self.config, self.run_dir, self.log = config, Path(run_dir), log
+        self.dataset_dir = Path(dataset_dir)
+        run = config.run
+        if run.num_threads:
+            torch.set_num_threads(run.num_threads)
+        model_cfg = config.model.build()
+        torch.manual_seed(run.seed)
+        self.model = VTLAModel(model_cfg).to(run.device)
+        self.model.initialize_for_training()
+        self.tokenizer = make_tokenizer(config.model.sentencepiece_model, model_cfg.state_bins)
+        self.norm_stats = dataset_norm_stats(self.dataset_dir, config.data.normalization)
+        self.start_step = 0
+        o = config.optimizer
+        self.optimizer = torch.optim.AdamW(self.model.parameters(), lr=o.lr, betas=o.betas,
+                                           eps=o.eps, weight_decay=o.weight_decay)
+        if resume:
+            self._resume(model_cfg)
+        self.dataset = ChunkDataset(self.dataset_dir, model_cfg, self.tokenizer, self.norm_stats)
+
+    def _resume(self, model_cfg) -> None:
+        latest = latest_checkpoint(self.run_dir)
+        if latest is None:
+            self.log(f"[train] no checkpoint in {self.run_dir} to resume from: starting at step 0")
+            return
+        ckpt = load_checkpoint(latest, expected_config=model_cfg, device=self.config.run.device)
+        self.model.load_state_dict(ckpt.model.state_dict())
+        if ckpt.norm_stats != self.norm_stats:
+            self.log("[train] the dataset's normalization statistics changed since the "
+                     "checkpoint; keeping the checkpoint's")
+        self.norm_stats = ckpt.norm_stats
+        self.start_step = int(load_training_state(latest, self.optimizer)["step"])
+        self.log(f"[train] resumed from {latest} at step {self.start_step}")
+
+    def _loader(self, steps: int) -> torch.utils.data.DataLoader:
+        c = self.config
+        sampler = StepBatchSampler(len(self.dataset), c.data.batch_size, c.run.seed, steps,
+                                   self.start_step)
+        workers = c.data.num_workers
+        return torch.utils.data.DataLoader(
+            self.dataset, batch_sampler=sampler, collate_fn=collate, num_workers=workers,
+            worker_init_fn=_one_thread if workers else None, persistent_workers=False)
+
+    def train_step(self, step: int, batch: TrainingBatch) -> dict[str, float]:
+        c, model = self.config, self.model
+        lr = learning_rate(step, c.optimizer, c.schedule, c.run.steps)
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
+        noise, tau = step_noise(model, batch.batch_size, c.run.seed, step)
+        with torch.autocast(device_type=model.device.type, dtype=torch.bfloat16,
+                            enabled=c.run.bf16):
+            losses = model.compute_loss(batch.observation.to(model.device),
+                                        batch.actions.to(model.device),
+                                        batch.future_forces.to(model.device), noise=noise, tau=tau,
+                                        action_valid=batch.action_valid.to(model.device))
+        self.optimizer.zero_grad(set_to_none=True)
+        losses["loss"].backward()
+        clip = c.optimizer.grad_clip_norm
+        norm = torch.nn.utils.clip_grad_norm_(model.parameters(), clip if clip > 0 else math.inf)
+        if not torch.isfinite(norm):
+            raise FloatingPointError(f"step {step}: gradient norm is {float(norm)}; "
+                                     f"losses {({k: float(v) for k, v in losses.items()})}")
+        self.optimizer.step()
+        return {"lr": lr, "grad_norm": float(norm), **{k: float(v) for k, v in losses.items()}}
+
+    def run(self, steps: int | None = None, time_budget_s: float | None = None) -> TrainResult:
+        """Train until step ``steps`` (default: the recipe's ``run.steps``), or stop after the
+        step that exhausts ``time_budget_s`` of wall time (the schedule stays that of
+        ``run.steps``); a checkpoint is written at the end either way."""
+        c = self.config
+        steps = c.run.steps if steps is None else steps
+        deadline = math.inf if time_budget_s is None else time.monotonic() + time_budget_s
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        (self.run_dir / CONFIG_FILE).write_text(yaml.safe_dump(c.to_dict(), sort_keys=False),
+                                                encoding="utf-8")
+        self.log(f"[train] {c.name}: model {self.model.cfg.name} "
+                 f"({self.model.num_parameters() / 1e6:.2f} M parameters), {len(self.dataset)} "
+                 f"frames in {len(self.dataset.paths)} episodes, batch {c.data.batch_size}, "
+                 f"steps {self.start_step} -> {steps}, bf16 {c.run.bf16}")
+        self.model.train()
+        history: list[dict] = []
+        window: list[dict] = []
+        checkpoint = latest_checkpoint(self.run_dir)
+        data_time = 0.0
+        tic = wait = time.perf_counter()
+        with open(self.run_dir / METRICS_FILE, "a", encoding="utf-8") as metrics:
+            for step, batch in enumerate(self._loader(steps), start=self.start_step):
+                data_time += time.perf_counter() - wait
+                window.append(self.train_step(step, batch))
+                done = step + 1
+                out_of_time = time.monotonic() > deadline
+                if out_of_time:
+                    steps = done
+                if done % c.run.log_every == 0 or done == steps:
+                    elapsed = time.perf_counter() - tic
+                    record = {"step": done, **{k: float(np.mean([w[k] for w in window]))
+                                               for k in window[0]},
+                              "s_per_step": elapsed / len(window),
+                              "data_fraction": data_time / max(elapsed, 1e-9)}
+                    history.append(record)
+                    metrics.write(json.dumps(record) + "\n")
+                    metrics.flush()
+                    self.log("[train] " + " ".join(f"{k} {v:.4g}" for k, v in record.items()))
+                    window, data_time, tic = [], 0.0, time.perf_counter()
+                if done % c.run.save_every == 0 or done == steps:
+                    checkpoint = self.save(done)
+                if out_of_time:
+                    self.log(f"[train] time budget of {time_budget_s:g} s used up at step {done}")
+                    break
+                wait = time.perf_counter()
+        final = max(steps, self.start_step)
+        if checkpoint is None:
+            checkpoint = self.save(final)
+        return TrainResult(final, checkpoint, history)
+
+    def save(self, step: int) -> Path:
+        info = {"train_config": self.config.to_dict(), "dataset": str(self.dataset_dir)}
+        path = save_training_checkpoint(self.run_dir, step, self.model, self.norm_stats,
+                                        self.tokenizer, self.optimizer, info,
+                                        self.config.run.keep_last)
+        self.log(f"[train] checkpoint {path}")
+        return path
+
+
+def _one_thread(_worker: int) -> None:
+    """DataLoader workers decode with one torch thread each; the training process owns the cores."""
+    torch.set_num_threads(1)
