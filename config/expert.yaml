@@ -26,4 +26,5 @@ multi_object_grasping:
   open_hand: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
   closed_hand: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.2, 1.2, 1.2, 1.2]   # contract joint order
   # Phase durations (s); each phase moves on a minimum-jerk profile and then holds.
-  phases: {reach: 1.5, approach: 1.0, close: 1.0, lift: 1.2, carry: 1.5, release: 0.8, retreat: 1.2}
+  phases: {reach: 1.5, approach: 1.2, settle: 0.4, close: 1.0, lift: 1.2, carry: 1.5, release: 0.8,
+           retreat: 1.2}

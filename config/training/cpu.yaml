@@ -4,7 +4,8 @@
 model:
   preset: cpu
   ablation: wo_vtp
-  overrides: {}
+  overrides:
+    max_token_len: 224           # the prompt of the longest task instruction (98 characters) is 187 tokens
   sentencepiece_model: null
 data:
   batch_size: 32

@@ -4,7 +4,8 @@
 model:
   preset: tiny
   ablation: null
-  overrides: {}
+  overrides:
+    max_token_len: 224           # the prompt of the longest task instruction (98 characters) is 187 tokens
   sentencepiece_model: null      # null: the built-in tokenizer (nothing to download)
 data:
   batch_size: 8

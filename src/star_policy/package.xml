@@ -9,6 +9,11 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>star_msgs_py</exec_depend>
+  <exec_depend>star_teleop</exec_depend>
+  <exec_depend>star_sim_bridge</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

@@ -25,6 +25,12 @@ setup(
         "console_scripts": [
             "infer = star_policy.infer_node:main",
             "star-infer = star_policy.infer_node:main",
+            "train = star_policy.training.cli:main",
+            "star-train = star_policy.training.cli:main",
+            "collect = star_policy.collect:main",
+            "star-collect = star_policy.collect:main",
+            "eval = star_policy.evaluation.cli:main",
+            "star-eval = star_policy.evaluation.cli:main",
         ],
     },
 )

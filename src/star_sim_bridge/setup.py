@@ -27,6 +27,8 @@ setup(
             "star-sim = star_sim_bridge.sim_node:main",
             "generate_description = star_sim_bridge.description.generate:main",
             "star-generate-description = star_sim_bridge.description.generate:main",
+            "expert = star_sim_bridge.expert_node:main",
+            "star-expert = star_sim_bridge.expert_node:main",
         ],
     },
 )

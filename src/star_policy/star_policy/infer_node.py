@@ -1,13 +1,190 @@
-"""``ros2 run star_policy infer`` (venv: ``star-infer``): VTLA policy node: turns observations into 50-step action chunks and publishes commands."""
+"""``ros2 run star_policy infer`` (venv: ``star-infer``): the VTLA policy driving the robot.
+
+Thin ROS shell around :mod:`star_policy.control`: subscribes to the contract observation topics
+(three cameras, both tactile clouds, ``/joint_states``, both ``ee_pose``, the latched
+``/star/instruction``; keep-last 1, so a slow node always sees the newest sample), decodes them
+with the star_msgs_py codecs into an :class:`ObservationCache`; an :class:`InferenceWorker`
+thread runs the model off the executor; a timer at ``rate_hz`` (node clock: ``use_sim_time``
+is honoured) publishes both ``ee_command`` and both hands' ``joint_command`` from the chunk.
+
+Parameters: ``checkpoint`` (a training checkpoint directory, e.g. ``runs/x/checkpoints/last``;
+required), ``config_file`` (default config/policy.yaml) and every setting of that file by its
+dotted name (``replan_steps``, ``limits.max_ee_step_m``, ``max_age_s.cameras``, ...),
+``enabled`` (settable live: false stops commanding; true starts afresh from new observations),
+``topics.<key>`` to remap a contract topic. Bad messages, stale streams, refused chunks and
+model errors each log one throttled warning and the node holds its last command.
+"""
 from __future__ import annotations
 
-from star_msgs_py.runtime import not_implemented_main
+import time
+
+import torch
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from rcl_interfaces.msg import SetParametersResult
+
+from star_msgs_py import contract
+from star_msgs_py.contract import BASE_FRAME, POLICY_NODE_NAME, SIDES, hand_joint_names
+from star_msgs_py.errors import ContractError
+from star_msgs_py.image_codec import decode_image
+from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
+from star_msgs_py.pose_codec import decode_pose, encode_pose
+from star_msgs_py.qos import qos_for, subscriber_qos
+from star_msgs_py.runtime import node_main, topic_parameter
+from star_msgs_py.stamps import stamp_to_ns
+from star_msgs_py.tactile_codec import decode_tactile
+from star_msgs_py.vectors import EE_SLICES, HAND_SLICES
+
+from .control.chunking import ActionChunker
+from .control.controller import PolicyController
+from .control.observations import INSTRUCTION, ObservationCache, stream_keys
+from .control.settings import PolicySettings
+from .control.worker import InferenceWorker
+from .model.policy import VTLAPolicy
 
 DESCRIPTION = "VTLA policy node: turns observations into 50-step action chunks and publishes commands."
+_THROTTLE_S = 2.0
+_DTYPES = {"float32": torch.float32, "bfloat16": torch.bfloat16}
+
+
+class PolicyNode(Node):
+    """Observations in, arm and hand commands out, at the control rate."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__(POLICY_NODE_NAME, **node_kwargs)
+        checkpoint = self.declare_parameter("checkpoint", "").value
+        config_file = self.declare_parameter("config_file", "").value or None
+        flat = {name: self.declare_parameter(name, default).value
+                for name, default in PolicySettings.load(config_file).flat().items()}
+        self.settings = s = PolicySettings.from_flat(flat)
+        if not checkpoint:
+            raise ValueError("parameter 'checkpoint' is required: a checkpoint directory such as "
+                             "runs/tiny/checkpoints/last (made by star-train)")
+        if s.inference.dtype not in _DTYPES:
+            raise ValueError(f"inference.dtype must be one of {sorted(_DTYPES)}")
+        if s.inference.num_threads:
+            torch.set_num_threads(s.inference.num_threads)
+        self.policy = VTLAPolicy.from_checkpoint(checkpoint, device=s.inference.device,
+                                                 dtype=_DTYPES[s.inference.dtype])
+        cfg = self.policy.model.cfg
+        keys = stream_keys(cfg.vision.cameras, cfg.recipe.use_tactile)
+        cache = ObservationCache(cfg.vision.cameras, cfg.recipe.use_tactile, cfg.vision.image_size,
+                                 s.stream_max_age_s(keys))
+        chunker = ActionChunker(s.rate_hz, cfg.action_horizon, s.replan_steps,
+                                s.ensemble_decay if s.temporal_ensemble else None)
+        self.controller = PolicyController(cache, chunker, s.limits)
+        self.published = {"ee_command": 0, "joint_command": 0}
+        self.rejected: dict[str, int] = {}
+        self._last_warning: dict[str, float] = {}
+        self._hand_names = {side: hand_joint_names(side) for side in SIDES}
+        for key in keys:
+            self._subscribe(key)
+        self._pub = {}
+        for side in SIDES:
+            for key in (f"{side}_arm/ee_command", f"{side}_hand/joint_command"):
+                spec = contract.topic(key)
+                self._pub[key] = self.create_publisher(contract.message_class(spec.msg_type),
+                                                       topic_parameter(self, key), qos_for(spec))
+        self.declare_parameter("enabled", True)
+        self.add_on_set_parameters_callback(self._on_parameters)
+        self._chunks = 0
+        self.worker = InferenceWorker(self.controller, self._infer, self._now_ns, self._warn).start()
+        self.create_timer(1.0 / s.rate_hz, self._tick)
+        self.get_logger().info(
+            f"policy {cfg.name} from {checkpoint}: {self.policy.model.num_parameters() / 1e6:.1f} M "
+            f"parameters, commands at {s.rate_hz:g} Hz, a new chunk every {s.replan_steps} steps"
+            f"{', temporal ensembling' if s.temporal_ensemble else ''}")
+
+    # -- observations ---------------------------------------------------------------------------
+    def _subscribe(self, key: str) -> None:
+        spec = contract.topic(key)
+        if key == INSTRUCTION:
+            qos = qos_for(spec)
+        else:
+            base = subscriber_qos(spec)
+            qos = QoSProfile(depth=1, history=base.history, reliability=base.reliability,
+                             durability=base.durability)
+        self.create_subscription(contract.message_class(spec.msg_type), topic_parameter(self, key),
+                                 lambda msg, k=key: self._on_observation(k, msg), qos)
+
+    def _decode(self, key: str, msg):
+        if key == INSTRUCTION:
+            return self._now_ns(), str(msg.data)
+        stamp = stamp_to_ns(msg.header.stamp)
+        if key.endswith("/image"):
+            return stamp, decode_image(msg, as_rgb=True, copy=True)
+        if key.endswith("/tactile"):
+            return stamp, decode_tactile(msg)[0]
+        if key == "joint_states":
+            return stamp, {s: decode_joint_state(msg, n) for s, n in self._hand_names.items()}
+        return stamp, decode_pose(msg)
+
+    def _on_observation(self, key: str, msg) -> None:
+        try:
+            stamp, value = self._decode(key, msg)
+        except (ContractError, ValueError) as exc:
+            self.rejected[key] = self.rejected.get(key, 0) + 1
+            self._warn(f"bad {key}", f"{key} message rejected, the previous sample stays: {exc}")
+            return
+        self.controller.cache.put(key, stamp, value)
+        self.worker.notify()
+
+    # -- inference ------------------------------------------------------------------------------
+    def _infer(self, observation):
+        seed = self.settings.inference.seed
+        self._chunks += 1
+        return self.policy.infer(observation.images, observation.tactile_images, observation.state,
+                                 observation.instruction,
+                                 seed=None if seed < 0 else seed + self._chunks,
+                                 num_steps=self.settings.inference.num_steps)
+
+    # -- commands -------------------------------------------------------------------------------
+    def _tick(self) -> None:
+        now = self._now_ns()
+        tick = self.controller.tick(now)
+        if tick.hold is not None and tick.hold != "disabled":
+            self._warn("hold", f"holding the last command: {tick.hold}")
+        if tick.command is not None:
+            self._publish(tick.command, now)
+
+    def _publish(self, command, stamp_ns: int) -> None:
+        for side in SIDES:
+            self._pub[f"{side}_arm/ee_command"].publish(
+                encode_pose(command[EE_SLICES[side]], stamp_ns=stamp_ns, frame_id=BASE_FRAME))
+            self._pub[f"{side}_hand/joint_command"].publish(
+                encode_joint_state(self._hand_names[side], command[HAND_SLICES[side]],
+                                   stamp_ns=stamp_ns))
+        self.published["ee_command"] += 1
+        self.published["joint_command"] += 1
+
+    def _on_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        for param in params:
+            if param.name == "enabled":
+                if param.type_ != Parameter.Type.BOOL:
+                    return SetParametersResult(successful=False, reason="enabled must be a bool")
+                self.controller.reset(self._now_ns(), enabled=param.value)
+                self.get_logger().info("enabled: starting afresh from new observations"
+                                       if param.value else "disabled: no commands")
+        return SetParametersResult(successful=True)
+
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _warn(self, kind: str, text: str) -> None:
+        """One warning per kind every couple of seconds (wall time)."""
+        now = time.monotonic()
+        if now - self._last_warning.get(kind, -1e9) >= _THROTTLE_S and self.context.ok():
+            self._last_warning[kind] = now
+            self.get_logger().warning(text)
+
+    def destroy_node(self) -> None:
+        self.worker.stop()
+        super().destroy_node()
 
 
 def main(argv: list[str] | None = None) -> int:
-    return not_implemented_main("star_policy infer", DESCRIPTION, "the model lands with issue #6; the policy node itself has no issue yet", argv)
+    return node_main("star_policy infer", DESCRIPTION, lambda: [PolicyNode()], argv)
 
 
 if __name__ == "__main__":

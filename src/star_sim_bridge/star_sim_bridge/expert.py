@@ -102,14 +102,16 @@ def _grasp_frame(cfg: dict, side: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _pick_and_drop(task: TaskSpec, seed: int, start: np.ndarray, cfg: dict) -> ScriptedPlan:
-    """Each configured hand in turn: reach beside its object, move in, close, lift, carry it
-    over the drop point, open, and return to its start pose."""
+    """Each configured hand in turn: reach beside its object, move in, settle, close, lift,
+    carry it over the drop point, open, and return to its start pose."""
     poses = object_poses(task, seed)
     top = float(task.table["height"])
     phases = cfg["phases"]
     open_hand, closed = (np.asarray(cfg[k], dtype=float) for k in ("open_hand", "closed_hand"))
     current = start.copy()
-    waypoints = [Waypoint(0.0, current.copy())]
+    for side in SIDES:                     # hands start open (home), not at the measured angles
+        current[HAND_SLICES[side]] = open_hand
+    waypoints = [Waypoint(0.0, pack(_parts(current)))]
 
     def go(duration: float, side: str, ee: np.ndarray | None = None,
            hand: np.ndarray | None = None) -> None:
@@ -137,11 +139,12 @@ def _pick_and_drop(task: TaskSpec, seed: int, start: np.ndarray, cfg: dict) -> S
         home = start[EE_SLICES[side]].copy()
         go(phases["reach"], side, ee_at(grasp + approach), open_hand)
         go(phases["approach"], side, ee_at(grasp))
+        go(phases["settle"], side)                 # let the arm arrive before the fingers close
         go(phases["close"], side, hand=closed)
         go(phases["lift"], side, ee_at(grasp + [0.0, 0.0, float(cfg["lift"])]))
         go(phases["carry"], side, ee_at(drop))
         go(phases["release"], side, hand=open_hand)
-        go(phases["retreat"], side, home, start[HAND_SLICES[side]])
+        go(phases["retreat"], side, home, open_hand)
     if len(waypoints) == 1:
         raise NoExpertError(f"config/expert.yaml: {task.name} lists no hands")
     return ScriptedPlan(waypoints)

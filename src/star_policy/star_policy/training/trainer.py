@@ -127,7 +127,8 @@ class Trainer:
             raise FloatingPointError(f"step {step}: gradient norm is {float(norm)}; "
                                      f"losses {({k: float(v) for k, v in losses.items()})}")
         self.optimizer.step()
-        return {"lr": lr, "grad_norm": float(norm), **{k: float(v) for k, v in losses.items()}}
+        return {"lr": lr, "grad_norm": float(norm),
+                **{k: float(v.detach()) for k, v in losses.items()}}
 
     def run(self, steps: int | None = None, time_budget_s: float | None = None) -> TrainResult:
         """Train until step ``steps`` (default: the recipe's ``run.steps``), or stop after the

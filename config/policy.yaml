@@ -1,0 +1,27 @@
+# The policy node (`ros2 run star_policy infer`, star_policy/infer_node.py). Node parameters of
+# the same names override these defaults (e.g. -p replan_steps:=5 -p limits.max_ee_step_m:=0.01).
+rate_hz: 30.0              # commands per second (the dataset's rate; chunk step = 1 / rate_hz)
+replan_steps: 10           # a new chunk is computed after this many steps of the last (1..50)
+temporal_ensemble: false   # ACT's temporal ensembling over every chunk covering a tick
+ensemble_decay: 0.01       # its weight exp(-decay * i), i = 0 the oldest chunk
+inference:
+  num_steps: 10            # Euler steps of the flow (the paper: 10)
+  seed: -1                 # noise seed per chunk: -1 random; >= 0 seed + chunk count (reproducible)
+  device: cpu
+  dtype: float32           # or bfloat16
+  num_threads: 0           # torch intra-op threads; 0: torch's default
+# Observation streams older than this (header stamp vs the node's clock) make the node hold the
+# last command and stop computing chunks (the instruction is latched and never ages).
+max_age_s:
+  cameras: 0.2
+  tactile: 0.2
+  joint_states: 0.1
+  ee_pose: 0.2
+# Safety (star_policy/control/safety.py): per-tick limits on the commanded motion, and bounds
+# beyond which a chunk is refused as garbage.
+limits:
+  max_ee_step_m: 0.02           # per tick and arm: 0.6 m/s at 30 Hz
+  max_ee_step_rad: 0.1          # per tick and arm: ~170 deg/s
+  max_joint_step_rad: 0.15      # per tick and hand joint: 4.5 rad/s
+  max_chunk_offset_m: 0.5       # EE target farther than this from the current EE: refuse
+  max_chunk_joint_offset_rad: 3.2

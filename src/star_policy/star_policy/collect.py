@@ -1,0 +1,123 @@
+"""``star-collect`` (``ros2 run star_policy collect``): a demonstration dataset from the simulator,
+no hardware: the sim node, the scripted expert node and the recorder node run in this process
+on real DDS (sim time, as fast as the CPU allows); each episode is reset with its own seed,
+recorded to MCAP while the expert plays it, and the kept episodes are exported to the 30 Hz
+HDF5 training dataset (``star-export``'s code). As an operator would, it discards (recorder
+``discard_episode``) the episodes in which the expert completed no subtask, unless
+``--keep-failed``. Prints and writes (``collect.json``) every episode's subtask sequence, so
+what the demonstrations achieve is on record.
+
+::
+
+    star-collect --output out/demos --episodes 8 [--task multi_object_grasping] [--seed 0]
+
+Layout: ``<output>/episodes/<name>/`` (recorded MCAP), ``<output>/dataset/`` (for star-train).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from rclpy.parameter import Parameter
+
+from star_msgs_py import contract
+from star_msgs_py.contract import SERVICES
+from star_msgs_py.runtime import claim_domain_id, force_localhost_discovery
+
+from .simulation import SIM_TIME, SimSession, call, wait_for
+
+REPORT = "collect.json"
+
+
+def collect(output: str | Path, *, task: str, episodes: int, seed: int = 0,
+            render_size: int = 224, keep_failed: bool = False, timeout_s: float = 300.0,
+            log=print) -> dict:
+    """Record ``episodes`` expert episodes (seeds ``seed``, ``seed + 1``, ...) and export the
+    kept ones; returns the report (also written to ``<output>/collect.json``)."""
+    from star_sim_bridge.expert_node import ExpertNode
+    from star_teleop.dataset.export import export_episode, write_dataset_index
+    from star_teleop.dataset.settings import ExportSettings
+    from star_teleop.record_node import RecorderNode
+
+    output = Path(output)
+    shutil.rmtree(output, ignore_errors=True)
+    report = {"task": task, "source": "scripted expert (star_sim_bridge.expert)", "episodes": []}
+    with SimSession(task=task, seed=seed, render_size=render_size) as session:
+        expert = session.add(ExpertNode(context=session.context, parameter_overrides=[SIM_TIME]))
+        session.add(RecorderNode(context=session.context, parameter_overrides=[
+            SIM_TIME, Parameter("output_dir", value=str(output / "episodes")),
+            Parameter("task", value=task), Parameter("operator", value="scripted_expert"),
+            Parameter("min_free_space_mb", value=100.0)]), own_executor=True)
+        trigger = contract.service_class(SERVICES["recorder/start"].srv_type)
+        clients = {key: session.probe.create_client(trigger, SERVICES[key].name)
+                   for key in ("recorder/start", "recorder/stop", "recorder/discard")}
+        for k in range(episodes):
+            wall = time.monotonic()
+            start = session.reset(task, seed + k, timeout_s).episode_start_ns   # drops older plans
+            wait_for(lambda: expert.playing == start or (expert.refused or (0,))[0] == start,
+                     timeout_s, "the expert's plan")
+            if expert.playing != start:
+                raise RuntimeError(f"the scripted expert refused: {expert.refused[1]}")
+            started = call(session.probe, clients["recorder/start"].call_async(trigger.Request()),
+                           timeout_s, "recorder start")
+            if not started.success:
+                raise RuntimeError(f"recorder start failed: {started.message}")
+            start_ns = session.now_ns()
+            wait_for(lambda: not expert.executing.is_set(), timeout_s, "the expert's episode")
+            status = session.status
+            keep = keep_failed or any(status.completed)
+            end = "recorder/stop" if keep else "recorder/discard"
+            stopped = call(session.probe, clients[end].call_async(trigger.Request()), timeout_s, end)
+            if not stopped.success:
+                raise RuntimeError(f"{end} failed: {stopped.message}")
+            sim_s = (session.now_ns() - start_ns) / 1e9
+            entry = {"seed": seed + k, "mcap": started.message if keep else None,
+                     "kept": keep, "sequence": status.sequence,
+                     "task_completion_rate": status.task_completion_rate,
+                     "success": status.success, "sim_s": round(sim_s, 2),
+                     "wall_s": round(time.monotonic() - wall, 2)}
+            report["episodes"].append(entry)
+            log(f"[collect] episode {k + 1}/{episodes} seed {seed + k}: subtasks "
+                f"{status.sequence} (TCR {status.task_completion_rate:.2f}), {sim_s:.1f} sim s in "
+                f"{entry['wall_s']:.1f} s{'' if keep else ', discarded'}")
+    settings = ExportSettings.from_file()
+    dataset = output / "dataset"
+    kept = [e for e in report["episodes"] if e["kept"]]
+    if not kept:
+        raise RuntimeError(f"the expert completed no subtask in any of the {episodes} episodes")
+    for entry in kept:
+        entry["frames"] = export_episode(entry["mcap"], dataset, settings, progress=False).frames
+    index = write_dataset_index(dataset, settings)
+    report["dataset"] = str(dataset)
+    report["frames"] = index["frames"]
+    (output / REPORT).write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+    log(f"[collect] dataset {dataset}: {len(index['episodes'])} episodes, {index['frames']} frames")
+    return report
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="star-collect", description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--output", required=True, type=Path, help="output directory (replaced)")
+    parser.add_argument("--task", default="multi_object_grasping",
+                        help="a task with a scripted expert (config/expert.yaml)")
+    parser.add_argument("--episodes", type=int, default=8)
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode")
+    parser.add_argument("--render-size", type=int, default=224, help="camera images, square")
+    parser.add_argument("--keep-failed", action="store_true",
+                        help="keep episodes in which the expert completed no subtask")
+    args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    force_localhost_discovery()
+    claim_domain_id()
+    collect(args.output, task=args.task, episodes=args.episodes, seed=args.seed,
+            render_size=args.render_size, keep_failed=args.keep_failed)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

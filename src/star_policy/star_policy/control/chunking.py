@@ -1,0 +1,75 @@
+"""Action chunking on a fixed control grid: which command to send at each tick.
+
+A chunk is H absolute actions anchored at the time of the observation it was computed from:
+step k is the command for ``t0 + k / rate``. At each tick the newest chunk gives its step for
+now (so the inference latency is skipped over, never replayed late); a chunk ends after H
+steps. openpi-style replanning: a new chunk is wanted once ``replan_steps`` steps of the newest
+one are due (minus the expected latency, so it arrives in time). With ``ensemble_decay`` set,
+every stored chunk that covers now votes, weighted ``exp(-m * i)`` with i = 0 the oldest
+(ACT's temporal ensembling); positions and joints average, quaternions average sign-aligned and
+renormalized.
+"""
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from star_msgs_py.contract import SIDES
+from star_msgs_py.vectors import EE_SLICES
+
+
+class ActionChunker:
+    """Stores chunks and answers the command for a tick."""
+
+    def __init__(self, rate_hz: float, horizon: int, replan_steps: int,
+                 ensemble_decay: float | None = None, max_chunks: int = 16):
+        if not 1 <= replan_steps <= horizon:
+            raise ValueError(f"replan_steps must be in 1..{horizon}, got {replan_steps}")
+        self.period_ns = 1e9 / rate_hz
+        self.horizon, self.replan_steps = horizon, replan_steps
+        self.ensemble_decay = ensemble_decay
+        self._chunks: deque[tuple[int, np.ndarray]] = deque(maxlen=max_chunks)
+
+    def clear(self) -> None:
+        self._chunks.clear()
+
+    def add(self, chunk: np.ndarray, t0_ns: int) -> None:
+        chunk = np.asarray(chunk, dtype=np.float32)
+        if chunk.shape[0] != self.horizon:
+            raise ValueError(f"a chunk has {self.horizon} steps, got {chunk.shape[0]}")
+        while self._chunks and self.step(self._chunks[0][0], t0_ns) >= self.horizon:
+            self._chunks.popleft()              # over before the new one starts
+        self._chunks.append((int(t0_ns), chunk))
+
+    def step(self, t0_ns: int, now_ns: int) -> int:
+        """The chunk step due at ``now_ns`` for a chunk anchored at ``t0_ns``."""
+        return int(np.floor((now_ns - t0_ns) / self.period_ns + 1e-6))
+
+    def wants_chunk(self, now_ns: int, latency_ns: float = 0.0) -> bool:
+        """True when there is no chunk, or the newest one's replan point (less the expected
+        inference latency) has come."""
+        if not self._chunks:
+            return True
+        t0, _ = self._chunks[-1]
+        return self.step(t0, now_ns + latency_ns) >= self.replan_steps
+
+    def command(self, now_ns: int) -> np.ndarray | None:
+        """The command for the tick at ``now_ns``; None when no chunk covers it."""
+        live = [(t0, c[k]) for t0, c in self._chunks
+                if 0 <= (k := self.step(t0, now_ns)) < self.horizon]
+        if not live:
+            return None
+        if self.ensemble_decay is None:
+            return live[-1][1].copy()
+        weights = np.exp(-self.ensemble_decay * np.arange(len(live)))
+        weights /= weights.sum()
+        actions = np.stack([a for _, a in live]).astype(np.float64)
+        out = np.einsum("i,ij->j", weights, actions)
+        for side in SIDES:
+            q = slice(EE_SLICES[side].start + 3, EE_SLICES[side].stop)
+            quats = actions[:, q]
+            quats = np.where((quats @ quats[-1])[:, None] < 0, -quats, quats)
+            mean = weights @ quats
+            out[q] = mean / np.linalg.norm(mean)
+        return out.astype(np.float32)

@@ -1,0 +1,89 @@
+"""Safety between the model and the robot: refuse bad chunks, limit every tick's motion.
+
+* :func:`chunk_problem` rejects a relative chunk holding NaN/inf, non-zero padding, a
+  (near) zero quaternion, or offsets from the current state beyond the configured bounds
+  (the model is then not producing actions of this robot: refuse and hold).
+* :class:`StepLimiter` moves each command at most ``max_ee_step_m`` / ``max_ee_step_rad`` (EE,
+  per arm) and ``max_joint_step_rad`` (each hand joint) away from the previous command per
+  tick; the first command after a reset starts from the measured state.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from star_msgs_py import rotations
+from star_msgs_py.contract import SIDES
+from star_msgs_py.vectors import ACTIVE_DIM, EE_SLICES, HAND_SLICES
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    max_ee_step_m: float = 0.02           # per tick (0.6 m/s at 30 Hz)
+    max_ee_step_rad: float = 0.1          # per tick (~170 deg/s at 30 Hz)
+    max_joint_step_rad: float = 0.15      # per tick and hand joint (4.5 rad/s at 30 Hz)
+    max_chunk_offset_m: float = 0.5       # how far a chunk may reach from the current EE position
+    max_chunk_joint_offset_rad: float = 3.2
+
+
+def chunk_problem(relative: np.ndarray, limits: SafetyLimits) -> str | None:
+    """Why a relative chunk (H, 64) must not be executed, or None if it may."""
+    r = np.asarray(relative, dtype=np.float64)
+    if r.ndim != 2 or r.shape[1] != 64:
+        return f"chunk has shape {r.shape}, expected (H, 64)"
+    if not np.isfinite(r).all():
+        return f"chunk holds NaN or inf ({int((~np.isfinite(r)).sum())} values)"
+    if np.any(r[:, ACTIVE_DIM:] != 0.0):
+        return "chunk has non-zero padding dims"
+    for side in SIDES:
+        ee = r[:, EE_SLICES[side]]
+        reach = float(np.linalg.norm(ee[:, :3], axis=1).max())
+        if reach > limits.max_chunk_offset_m:
+            return f"{side} EE offset {reach:.2f} m beyond {limits.max_chunk_offset_m} m"
+        if float(np.linalg.norm(ee[:, 3:], axis=1).min()) < 0.5:
+            return f"{side} EE quaternion far from unit norm"
+        joints = float(np.abs(r[:, HAND_SLICES[side]]).max())
+        if joints > limits.max_chunk_joint_offset_rad:
+            return f"{side} hand joint offset {joints:.2f} rad beyond {limits.max_chunk_joint_offset_rad}"
+    return None
+
+
+class StepLimiter:
+    """Limits how far consecutive commands (absolute, (64,)) may be apart."""
+
+    def __init__(self, limits: SafetyLimits):
+        self.limits = limits
+        self.last: np.ndarray | None = None
+
+    def reset(self, start: np.ndarray | None) -> None:
+        """Next command is limited against ``start`` (the measured state), or not at all (None)."""
+        self.last = None if start is None else np.asarray(start, dtype=np.float64).copy()
+
+    def limit(self, target: np.ndarray) -> tuple[np.ndarray, bool]:
+        """(the command to send, whether it had to be limited); remembers it."""
+        target = np.asarray(target, dtype=np.float64)
+        if self.last is None:
+            self.last = target.copy()
+            return target.astype(np.float32), False
+        out, lim, limited = target.copy(), self.limits, False
+        for side in SIDES:
+            ee = EE_SLICES[side]
+            p0, p1 = self.last[ee][:3], target[ee][:3]
+            step = np.linalg.norm(p1 - p0)
+            if step > lim.max_ee_step_m:
+                out[ee.start:ee.start + 3] = p0 + (p1 - p0) * (lim.max_ee_step_m / step)
+                limited = True
+            q0, q1 = self.last[ee][3:], target[ee][3:]
+            angle = float(rotations.angle_between(rotations.normalize(q0), rotations.normalize(q1)))
+            if angle > lim.max_ee_step_rad:
+                out[ee.start + 3:ee.stop] = rotations.slerp(q0, q1, lim.max_ee_step_rad / angle)
+                limited = True
+            hand = HAND_SLICES[side]
+            delta = target[hand] - self.last[hand]
+            if np.any(np.abs(delta) > lim.max_joint_step_rad):
+                out[hand] = self.last[hand] + np.clip(delta, -lim.max_joint_step_rad,
+                                                      lim.max_joint_step_rad)
+                limited = True
+        self.last = out
+        return out.astype(np.float32), limited

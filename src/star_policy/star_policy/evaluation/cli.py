@@ -1,0 +1,99 @@
+"""``star-eval`` (``ros2 run star_policy eval``): closed-loop evaluation of a checkpoint in the sim.
+
+::
+
+    star-eval --checkpoint runs/tiny/checkpoints/last --task multi_object_grasping \\
+              --episodes 10 --seconds 12 --seed 1000 --report out/eval.json
+
+By default the sim node (``realtime:=false``: as fast as the CPU allows, everything on sim
+time) and the policy node run in this process on real DDS; ``--external`` evaluates a sim and a
+policy node already running on this ROS domain instead. Prints each trial and the paper's SR
+and TCR; the JSON report holds every trial's subtask flags.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from rclpy.parameter import Parameter
+
+from star_msgs_py.runtime import claim_domain_id, force_localhost_discovery
+
+from ..simulation import SIM_TIME, SimSession
+from .metrics import summarize
+from .runner import TrialRunner
+
+
+def evaluate(checkpoint: str | None, *, task: str, seeds: Sequence[int], seconds: float,
+             external: bool = False, realtime: bool = False, render_size: int = 224,
+             policy_parameters: dict | None = None, log=print) -> dict:
+    """Run the trials and return the summary (``metrics.summarize``) plus the setup."""
+    with SimSession(task=task, seed=seeds[0], realtime=realtime, render_size=render_size,
+                    launch_sim=not external) as session:
+        policy = None
+        if not external:
+            from ..infer_node import PolicyNode
+
+            params = [SIM_TIME, Parameter("checkpoint", value=str(checkpoint)),
+                      Parameter("enabled", value=False)]
+            params += [Parameter(k, value=v) for k, v in (policy_parameters or {}).items()]
+            policy = session.add(PolicyNode(context=session.context, parameter_overrides=params))
+        results = TrialRunner(session).run(task, seeds, seconds, log)
+        report = summarize(results)
+        if policy is not None:
+            inference = sorted(policy.worker.inference_s)
+            report["policy"] = {"checkpoint": str(checkpoint), "counts": dict(policy.controller.counts),
+                                "inference_ms_median": round(1e3 * inference[len(inference) // 2], 2)
+                                if inference else None,
+                                "parameters": policy_parameters or {}}
+    report["setup"] = {"seconds": seconds, "seeds": list(seeds), "realtime": realtime,
+                       "render_size": render_size, "external": external}
+    return report
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="star-eval", description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--checkpoint", help="checkpoint directory (not with --external)")
+    parser.add_argument("--task", default="multi_object_grasping")
+    parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--seed", type=int, default=1000, help="seed of the first trial")
+    parser.add_argument("--seconds", type=float, default=12.0, help="sim seconds per trial")
+    parser.add_argument("--report", type=Path, help="write the JSON report here")
+    parser.add_argument("--external", action="store_true",
+                        help="use a sim and a policy node already running on this ROS domain")
+    parser.add_argument("--realtime", action="store_true", help="pace the sim at real time")
+    parser.add_argument("--render-size", type=int, default=224)
+    parser.add_argument("--replan-steps", type=int, help="policy node parameter replan_steps")
+    parser.add_argument("--temporal-ensemble", action="store_true",
+                        help="policy node parameter temporal_ensemble")
+    args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    if not args.external and not args.checkpoint:
+        parser.error("--checkpoint is required unless --external")
+    params = {}
+    if args.replan_steps is not None:
+        params["replan_steps"] = args.replan_steps
+    if args.temporal_ensemble:
+        params["temporal_ensemble"] = True
+    if not args.external:
+        force_localhost_discovery()
+        claim_domain_id()
+    report = evaluate(args.checkpoint, task=args.task,
+                      seeds=list(range(args.seed, args.seed + args.episodes)),
+                      seconds=args.seconds, external=args.external, realtime=args.realtime,
+                      render_size=args.render_size, policy_parameters=params)
+    print(f"[eval] {report['episodes']} trials of {', '.join(report['tasks'])}: "
+          f"SR {report['success_rate']:.2f}, TCR {report['task_completion_rate']:.3f}; "
+          f"per subtask {json.dumps({k: round(v, 2) for k, v in report['subtask_completion_rates'].items()})}")
+    if args.report:
+        args.report.parent.mkdir(parents=True, exist_ok=True)
+        args.report.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+        print(f"[eval] report {args.report}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

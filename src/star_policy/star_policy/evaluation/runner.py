@@ -1,0 +1,84 @@
+"""Closed-loop trials: a policy node acting in the sim, episode after episode, through ROS.
+
+Per trial: the policy is disabled (its ``enabled`` parameter), the sim is reset to the task and
+the trial's seed (``/sim/reset``), the policy is enabled again (it starts afresh from
+observations taken after the reset), and the trial runs for ``seconds`` of sim time or until
+the episode status reports success. The outcome is the sim's final episode status; the commands
+the policy sent are counted on ``ee_command``.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable, Sequence
+
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+
+from star_msgs_py import contract
+from star_msgs_py.contract import POLICY_NODE_NAME
+from star_msgs_py.qos import subscriber_qos
+
+from ..simulation import SimSession, call, wait_for
+from .metrics import EpisodeResult
+
+
+class TrialRunner:
+    """Runs trials with the policy node named ``policy_node`` on the session's DDS domain."""
+
+    def __init__(self, session: SimSession, policy_node: str = POLICY_NODE_NAME,
+                 timeout_s: float = 120.0):
+        self.session, self.timeout_s = session, timeout_s
+        self._policy = AsyncParameterClient(session.probe, policy_node)
+        self._commands = 0
+        self._lock = threading.Lock()
+        spec = contract.topic("left_arm/ee_command")
+        session.probe.create_subscription(contract.message_class(spec.msg_type), spec.name,
+                                          self._count, subscriber_qos(spec))
+
+    def _count(self, _msg) -> None:
+        with self._lock:
+            self._commands += 1
+
+    def enable(self, enabled: bool) -> None:
+        wait_for(self._policy.services_are_ready, self.timeout_s,
+                 f"the policy node's parameter services ({POLICY_NODE_NAME})")
+        results = call(self.session.probe, self._policy.set_parameters(
+            [Parameter("enabled", value=enabled)]), self.timeout_s, "enabling the policy").results
+        if not results[0].successful:
+            raise RuntimeError(f"the policy node refused enabled={enabled}: {results[0].reason}")
+
+    def trial(self, task: str, seed: int, seconds: float) -> EpisodeResult:
+        self.enable(False)
+        start = self.session.reset(task, seed, self.timeout_s)
+        with self._lock:
+            self._commands = 0
+        wall = time.monotonic()
+        self.enable(True)
+        t0 = self.session.now_ns()
+        end = t0 + int(seconds * 1e9)
+        wait_for(lambda: self.session.now_ns() >= end or self._won(start.episode_start_ns),
+                 self.timeout_s + seconds * 20, f"{seconds:g} s of sim time")
+        self.enable(False)
+        status = self.session.status
+        with self._lock:
+            commands = self._commands
+        return EpisodeResult(status, (self.session.now_ns() - t0) / 1e9, time.monotonic() - wall,
+                             commands)
+
+    def _won(self, episode_start_ns: int) -> bool:
+        status = self.session.status
+        return status.episode_start_ns == episode_start_ns and status.success
+
+    def run(self, task: str, seeds: Sequence[int], seconds: float,
+            log: Callable[[str], None] = print) -> list[EpisodeResult]:
+        results = []
+        for k, seed in enumerate(seeds):
+            result = self.trial(task, seed, seconds)
+            results.append(result)
+            s = result.status
+            log(f"[eval] trial {k + 1}/{len(seeds)} {task} seed {seed}: subtasks {s.sequence} "
+                f"(TCR {s.task_completion_rate:.2f}{', success' if s.success else ''}), "
+                f"{result.sim_s:.1f} sim s in {result.wall_s:.1f} s, "
+                f"{result.command_rate_hz:.1f} commands/s")
+        return results

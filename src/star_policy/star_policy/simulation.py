@@ -1,0 +1,175 @@
+"""The simulated robot and other nodes in one process, driven through the sim's ROS interface.
+
+:class:`SimSession` owns an rclpy context, spins its nodes in a background executor, and runs
+episodes the way an external tool would: the sim's ``task``/``seed`` parameters through the
+parameter service, the ``/sim/reset`` Trigger, ``/star/episode_status`` for the outcome and
+``/clock`` for sim time. With ``launch_sim=False`` it drives a sim running elsewhere on the
+same DDS domain. Used by ``star-collect`` and ``star-eval``.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+
+import rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+
+from star_msgs_py import contract
+from star_msgs_py.contract import SERVICES, SIM_NODE_NAME
+from star_msgs_py.episode_codec import EpisodeStatus, decode_episode_status
+from star_msgs_py.qos import subscriber_qos
+from star_msgs_py.runtime import SpinThread, shutdown_executor
+
+SIM_TIME = Parameter("use_sim_time", value=True)
+
+
+def wait_for(predicate: Callable[[], bool], timeout: float, what: str) -> None:
+    """Poll ``predicate`` until true; TimeoutError naming ``what`` after ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"timed out after {timeout:g} s waiting for {what}")
+        time.sleep(0.01)
+
+
+def call(node: Node, future, timeout: float, what: str):
+    """The result of an rclpy future completed by the background executor."""
+    wait_for(future.done, timeout, what)
+    return future.result()
+
+
+class SimSession:
+    """In-process sim (optional) plus caller-supplied nodes, and episode control over ROS."""
+
+    def __init__(self, *, task: str, seed: int = 0, realtime: bool = False,
+                 render_size: int = 224, tactile_noise: bool = True, launch_sim: bool = True):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.nodes: list[Node] = []
+        self._own: list[_OwnExecutor] = []
+        self.sim = None
+        self._spin = SpinThread(context=self.context, num_threads=4).start()
+        self.probe = self.add(Node("star_session", context=self.context,
+                                   parameter_overrides=[SIM_TIME]))
+        self._status: EpisodeStatus | None = None
+        self._status_lock = threading.Condition()
+        spec = contract.topic("episode/status")
+        self.probe.create_subscription(contract.message_class(spec.msg_type), spec.name,
+                                       self._on_status, subscriber_qos(spec))
+        self._reset = self.probe.create_client(contract.service_class(SERVICES["sim/reset"].srv_type),
+                                               SERVICES["sim/reset"].name)
+        self._params = AsyncParameterClient(self.probe, SIM_NODE_NAME)
+        if launch_sim:
+            from star_sim_bridge.sim_node import SimNode
+
+            self.sim = self.add(SimNode(context=self.context, parameter_overrides=[
+                Parameter("task", value=task), Parameter("seed", value=int(seed)),
+                Parameter("realtime", value=realtime), Parameter("tactile_noise", value=tactile_noise),
+                Parameter("render_width", value=render_size),
+                Parameter("render_height", value=render_size)]))
+
+    def add(self, node: Node, *, own_executor: bool = False) -> Node:
+        """Spin ``node`` (created with ``context=session.context``) in the session's executor,
+        or with ``own_executor`` in a single-threaded executor of its own (a node taking many
+        messages, e.g. the recorder: a shared executor takes one message per subscription per
+        round and lets a 100 Hz topic fall behind)."""
+        self.nodes.append(node)
+        if own_executor:
+            spinner = _OwnExecutor(node, self.context)
+            self._own.append(spinner)
+        else:
+            self._spin.add(node)
+        return node
+
+    # -- episodes -------------------------------------------------------------------------------
+    def _on_status(self, msg) -> None:
+        with self._status_lock:
+            self._status = decode_episode_status(msg)
+            self._status_lock.notify_all()
+
+    @property
+    def status(self) -> EpisodeStatus | None:
+        """The latest episode status the sim published."""
+        with self._status_lock:
+            return self._status
+
+    def now_ns(self) -> int:
+        """Sim time (the probe follows /clock)."""
+        return self.probe.get_clock().now().nanoseconds
+
+    def reset(self, task: str, seed: int, timeout: float = 60.0) -> EpisodeStatus:
+        """Start a new episode of ``task`` with ``seed``; returns its first status."""
+        wait_for(lambda: self._reset.service_is_ready() and self._params.services_are_ready(),
+                 timeout, f"the sim's {SERVICES['sim/reset'].name} and parameter services")
+        wait_for(lambda: self.status is not None, timeout, "the sim's first episode status")
+        previous = self.status
+        results = call(self.probe, self._params.set_parameters(
+            [Parameter("task", value=task), Parameter("seed", value=int(seed))]), timeout,
+            "setting the sim's task and seed").results
+        if not all(r.successful for r in results):
+            raise RuntimeError(f"the sim refused task {task!r} seed {seed}: "
+                               f"{[r.reason for r in results]}")
+        request = contract.service_class(SERVICES["sim/reset"].srv_type).Request()
+        response = call(self.probe, self._reset.call_async(request), timeout, "/sim/reset")
+        if not response.success:
+            raise RuntimeError(response.message)
+
+        def fresh() -> bool:
+            s = self.status
+            return (s is not None and s.task == task and s.seed == seed and
+                    (previous is None or s.episode_start_ns != previous.episode_start_ns))
+        wait_for(fresh, timeout, f"the episode status of {task} seed {seed}")
+        return self.status
+
+    def wait_sim_time(self, until_ns: int, timeout: float) -> None:
+        wait_for(lambda: self.now_ns() >= until_ns, timeout,
+                 f"sim time {until_ns / 1e9:.2f} s (at {self.now_ns() / 1e9:.2f} s)")
+
+    def close(self) -> None:
+        """Stop the sim loop, the executor, every node and the context."""
+        if self.sim is not None:
+            self.sim.runner.stop()
+            time.sleep(0.3)               # let callbacks queued by the loop finish
+        self._spin.stop()
+        for spinner in self._own:
+            spinner.stop()
+        for node in reversed(self.nodes):
+            node.destroy_node()
+        self.context.try_shutdown()
+
+    def __enter__(self) -> "SimSession":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class _OwnExecutor:
+    """A single-threaded executor spinning one node in a thread of its own."""
+
+    def __init__(self, node: Node, context) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(node)
+        self._stopping = threading.Event()
+        self._thread = threading.Thread(target=self._spin, name=f"spin-{node.get_name()}",
+                                        daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+
+        while not self._stopping.is_set():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except ExternalShutdownException:
+                break
+
+    def stop(self) -> None:
+        self._stopping.set()
+        self._thread.join(timeout=5.0)
+        shutdown_executor(self.executor)
