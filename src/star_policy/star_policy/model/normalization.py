@@ -1,9 +1,12 @@
 """Normalization statistics of the 64-dim state and action, saved with every checkpoint.
 
 Quantile normalization (pi0.5): ``x_n = (x - c) / h`` with ``c = (q01 + q99) / 2`` and
-``h = (q99 - q01) / 2``, so the 1 % and 99 % quantiles map to -1 and 1. Dims whose range is
-(near) zero, e.g. the zero padding, use ``h = 1`` and stay exactly zero. ``mean_std`` mode uses
-mean and standard deviation instead.
+``h = (q99 - q01) / 2``, so the 1 % and 99 % quantiles map to -1 and 1. ``h`` is floored at
+1e-6 (openpi adds 1e-6 to the range likewise): a dim that (nearly) never varies in the data,
+e.g. an arm that only held still in the demonstrations, keeps that tiny scale, so whatever the
+model outputs there unnormalizes to (almost) no motion; the zero padding stays exactly zero.
+(A floor of ``h = 1`` would turn a model error of 0.1 into 0.1 m or a broken quaternion.)
+``mean_std`` mode uses mean and standard deviation instead, with the same floor.
 """
 from __future__ import annotations
 
@@ -46,7 +49,7 @@ class VectorStats:
             center, half = self.mean, self.std
         else:
             raise ValueError(f"normalization mode must be quantile or mean_std, got {mode!r}")
-        return center, np.where(half > _MIN_RANGE, half, 1.0)
+        return center, np.maximum(half, _MIN_RANGE)
 
     def normalize(self, x: np.ndarray, mode: str) -> np.ndarray:
         center, scale = self._center_scale(mode)

@@ -21,6 +21,7 @@ import yaml
 
 from ..model.checkpoint import load_checkpoint
 from ..model.flow import sample_time
+from ..model.normalization import NormStats
 from ..model.tokenizer import make_tokenizer
 from ..model.vtla import VTLAModel
 from .checkpoints import latest_checkpoint, load_training_state, save_training_checkpoint
@@ -91,7 +92,7 @@ class Trainer:
             return
         ckpt = load_checkpoint(latest, expected_config=model_cfg, device=self.config.run.device)
         self.model.load_state_dict(ckpt.model.state_dict())
-        if ckpt.norm_stats != self.norm_stats:
+        if not _same_stats(ckpt.norm_stats, self.norm_stats):
             self.log("[train] the dataset's normalization statistics changed since the "
                      "checkpoint; keeping the checkpoint's")
         self.norm_stats = ckpt.norm_stats
@@ -187,6 +188,12 @@ class Trainer:
                                         self.config.run.keep_last)
         self.log(f"[train] checkpoint {path}")
         return path
+
+
+def _same_stats(a: NormStats, b: NormStats) -> bool:
+    return a.mode == b.mode and all(
+        np.array_equal(getattr(x, f), getattr(y, f))
+        for x, y in ((a.state, b.state), (a.action, b.action)) for f in ("mean", "std", "q01", "q99"))
 
 
 def _one_thread(_worker: int) -> None:

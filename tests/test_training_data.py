@@ -1,0 +1,107 @@
+"""Training samples from an exported dataset: chunk boundaries, padding masks, relative actions,
+future tactile targets, the model's preprocessing, and resumable batch order."""
+import numpy as np
+import pytest
+import torch
+
+from policy_fixtures import TINY_OVERRIDES, synthetic_dataset
+from star_msgs_py.vectors import to_relative
+from star_policy.model.config import load_config
+from star_policy.model.tokenizer import BuiltinTokenizer
+from star_policy.training.data import (ChunkDataset, StepBatchSampler, chunk_targets, collate,
+                                       dataset_norm_stats)
+from star_teleop.dataset.norm_stats import load_norm_stats
+from star_teleop.dataset.reader import episode_paths, read_state_action
+
+
+@pytest.fixture(scope="module")
+def dataset_dir(tmp_path_factory):
+    return synthetic_dataset(tmp_path_factory.mktemp("policy_data"), episodes=2, seconds=2.0)
+
+
+@pytest.fixture(scope="module")
+def dataset(dataset_dir):
+    cfg = load_config("tiny", overrides=TINY_OVERRIDES)
+    return ChunkDataset(dataset_dir, cfg, BuiltinTokenizer(), dataset_norm_stats(dataset_dir))
+
+
+def _episode_arrays(frames=12):
+    rng = np.random.default_rng(0)
+    state = np.zeros((frames, 64), np.float32)
+    state[:, :34] = rng.uniform(-0.5, 0.5, (frames, 34))
+    for s in (slice(3, 7), slice(10, 14)):
+        q = rng.normal(size=(frames, 4))
+        state[:, s] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    action = state + np.pad(rng.normal(0, 0.01, (frames, 34)), ((0, 0), (0, 30))).astype(np.float32)
+    for s in (slice(3, 7), slice(10, 14)):
+        action[:, s] /= np.linalg.norm(action[:, s], axis=1, keepdims=True)
+    forces = rng.uniform(0, 3, (frames, 2, 268)).astype(np.float32)
+    return state, action, forces
+
+
+def test_chunk_in_the_middle_is_relative_to_the_current_state_and_all_valid():
+    state, action, forces = _episode_arrays(frames=80)
+    rel, valid, future = chunk_targets(state, action, forces, 5, horizon=50)
+    assert rel.shape == (50, 64) and valid.all()
+    np.testing.assert_allclose(rel, to_relative(action[5:55], state[5]), atol=1e-6)
+    assert future.shape == (2, 50, 268)
+    np.testing.assert_array_equal(future[:, 0], forces[6])       # step 1 = the next frame
+    np.testing.assert_array_equal(future[:, 49], forces[55])
+
+
+def test_chunk_past_the_end_repeats_the_last_action_and_masks_it():
+    state, action, forces = _episode_arrays(frames=12)
+    t = 8
+    rel, valid, future = chunk_targets(state, action, forces, t, horizon=50)
+    np.testing.assert_array_equal(valid, np.arange(50) < 4)         # frames 8..11 exist
+    np.testing.assert_allclose(rel[:4], to_relative(action[8:12], state[t]), atol=1e-6)
+    np.testing.assert_allclose(rel[4:], np.repeat(to_relative(action[11:12], state[t]), 46, 0),
+                               atol=1e-6)
+    np.testing.assert_array_equal(future[:, 2], forces[11])         # t+3 = 11 is the last frame
+    np.testing.assert_array_equal(future[:, 3:], np.repeat(forces[11][:, None], 47, 1))
+    rel, valid, _ = chunk_targets(state, action, forces, 11, horizon=50)
+    assert valid.sum() == 1                                          # the last frame: itself only
+    with pytest.raises(IndexError):
+        chunk_targets(state, action, forces, 12)
+
+
+def test_dataset_samples_every_frame_with_model_inputs_and_normalized_targets(dataset, dataset_dir):
+    paths = episode_paths(dataset_dir)
+    lengths = [len(read_state_action(p)[0]) for p in paths]
+    assert len(dataset) == sum(lengths)
+    assert dataset.locate(lengths[0]) == (1, 0)
+    assert dataset.locate(lengths[0] - 1) == (0, lengths[0] - 1)
+    last = dataset[len(dataset) - 1]
+    cfg = dataset.cfg
+    assert last.observation.images.shape == (1, 3, 3, cfg.vision.image_size, cfg.vision.image_size)
+    assert last.observation.tactile.shape == (1, 2, 224, 224, 3)
+    assert last.observation.tactile_gate.dtype == torch.bool
+    assert last.action_valid.sum() == 1 and last.future_forces.shape == (1, 2, 50, 268)
+    state, action = read_state_action(paths[1])
+    stats = dataset.norm_stats
+    expect = stats.action.normalize(to_relative(action[-1:].repeat(50, 0), state[-1]), stats.mode)
+    np.testing.assert_allclose(last.actions[0].numpy(), expect, atol=1e-5)
+    batch = collate([dataset[0], dataset[5], last])
+    batch.observation.to("cpu")
+    assert batch.actions.shape == (3, 50, 64) and batch.observation.tokens.shape == (3, 224)
+
+
+def test_norm_stats_are_the_datasets_state_and_relative_action(dataset_dir):
+    stats = dataset_norm_stats(dataset_dir)
+    doc = load_norm_stats(dataset_dir / "norm_stats.json")
+    np.testing.assert_allclose(stats.action.q99, doc["relative_action"]["q99"], rtol=1e-6)
+    np.testing.assert_allclose(stats.state.q01, doc["state"]["q01"], rtol=1e-6)
+    assert stats.mode == "quantile"
+    with pytest.raises(FileNotFoundError, match="star-export"):
+        dataset_norm_stats(dataset_dir / "episodes")
+
+
+def test_batch_order_is_seeded_per_step_and_each_epoch_is_a_permutation():
+    full = StepBatchSampler(10, 4, seed=3, steps=10)
+    batches = list(full)
+    flat = [i for b in batches for i in b]
+    assert sorted(flat[:10]) == list(range(10)) and sorted(flat[10:20]) == list(range(10))
+    assert flat[:10] != flat[10:20]                                   # epochs reshuffle
+    resumed = list(StepBatchSampler(10, 4, seed=3, steps=10, start_step=6))
+    assert resumed == batches[6:] and len(StepBatchSampler(10, 4, 3, 10, 6)) == 4
+    assert list(StepBatchSampler(10, 4, seed=4, steps=10)) != batches
