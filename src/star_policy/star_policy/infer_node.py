@@ -5,7 +5,8 @@ Thin ROS shell around :mod:`star_policy.control`: subscribes to the contract obs
 ``/star/instruction``; keep-last 1, so a slow node always sees the newest sample), decodes them
 with the star_msgs_py codecs into an :class:`ObservationCache`; an :class:`InferenceWorker`
 thread runs the model off the executor; a timer at ``rate_hz`` (node clock: ``use_sim_time``
-is honoured) publishes both ``ee_command`` and both hands' ``joint_command`` from the chunk.
+is honoured) publishes both ``ee_command`` and both hands' ``joint_command`` from the chunk,
+hand joints kept inside the hand's ranges (config/robot/hand.yaml).
 
 Parameters: ``checkpoint`` (a training checkpoint directory, e.g. ``runs/x/checkpoints/last``;
 required), ``config_file`` (default config/policy.yaml) and every setting of that file by its
@@ -35,10 +36,12 @@ from star_msgs_py.runtime import node_main, topic_parameter
 from star_msgs_py.stamps import stamp_to_ns
 from star_msgs_py.tactile_codec import decode_tactile
 from star_msgs_py.vectors import EE_SLICES, HAND_SLICES
+from star_sim_bridge.description.hand import load_hand_spec
 
 from .control.chunking import ActionChunker
 from .control.controller import PolicyController
 from .control.observations import INSTRUCTION, ObservationCache, stream_keys
+from .control.safety import hand_joint_bounds
 from .control.settings import PolicySettings
 from .control.worker import InferenceWorker
 from .model.policy import VTLAPolicy
@@ -73,7 +76,8 @@ class PolicyNode(Node):
                                  s.stream_max_age_s(keys))
         chunker = ActionChunker(s.rate_hz, cfg.action_horizon, s.replan_steps,
                                 s.ensemble_decay if s.temporal_ensemble else None)
-        self.controller = PolicyController(cache, chunker, s.limits)
+        self.controller = PolicyController(cache, chunker, s.limits,
+                                           hand_joint_bounds(load_hand_spec()["actuated"]))
         self.published = {"ee_command": 0, "joint_command": 0}
         self.rejected: dict[str, int] = {}
         self._last_warning: dict[str, float] = {}
@@ -86,7 +90,8 @@ class PolicyNode(Node):
                 spec = contract.topic(key)
                 self._pub[key] = self.create_publisher(contract.message_class(spec.msg_type),
                                                        topic_parameter(self, key), qos_for(spec))
-        self.declare_parameter("enabled", True)
+        if not self.declare_parameter("enabled", True).value:
+            self.controller.reset(0, enabled=False)
         self.add_on_set_parameters_callback(self._on_parameters)
         self._chunks = 0
         self.worker = InferenceWorker(self.controller, self._infer, self._now_ns, self._warn).start()
@@ -144,7 +149,7 @@ class PolicyNode(Node):
         now = self._now_ns()
         tick = self.controller.tick(now)
         if tick.hold is not None and tick.hold != "disabled":
-            self._warn("hold", f"holding the last command: {tick.hold}")
+            self._warn("hold: " + tick.hold.split(":")[0], f"holding the last command: {tick.hold}")
         if tick.command is not None:
             self._publish(tick.command, now)
 

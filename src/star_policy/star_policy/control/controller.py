@@ -46,9 +46,10 @@ class Tick:
 class PolicyController:
     """Observation cache + chunking + safety; thread-safe between the worker and the timer."""
 
-    def __init__(self, cache: ObservationCache, chunker: ActionChunker, limits: SafetyLimits):
+    def __init__(self, cache: ObservationCache, chunker: ActionChunker, limits: SafetyLimits,
+                 bounds: tuple[np.ndarray, np.ndarray] | None = None):
         self.cache, self.chunker, self.limits = cache, chunker, limits
-        self.limiter = StepLimiter(limits)
+        self.limiter = StepLimiter(limits, bounds)
         self.enabled = True
         self.latency_ns = 0.0           # running estimate of observation -> chunk (node time)
         self.counts: Counter[str] = Counter()

@@ -5,7 +5,9 @@
   (the model is then not producing actions of this robot: refuse and hold).
 * :class:`StepLimiter` moves each command at most ``max_ee_step_m`` / ``max_ee_step_rad`` (EE,
   per arm) and ``max_joint_step_rad`` (each hand joint) away from the previous command per
-  tick; the first command after a reset starts from the measured state.
+  tick, and keeps hand joints inside the hand's joint ranges (config/robot/hand.yaml, the
+  description the robot and the sim share); the first command after a reset starts from the
+  measured state.
 """
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from star_msgs_py import rotations
-from star_msgs_py.contract import SIDES
+from star_msgs_py.contract import HAND_ACTUATED_JOINTS, SIDES, STATE_DIM
 from star_msgs_py.vectors import ACTIVE_DIM, EE_SLICES, HAND_SLICES
 
 
@@ -49,11 +51,26 @@ def chunk_problem(relative: np.ndarray, limits: SafetyLimits) -> str | None:
     return None
 
 
-class StepLimiter:
-    """Limits how far consecutive commands (absolute, (64,)) may be apart."""
+def hand_joint_bounds(actuated: dict[str, list[float]]) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) (64,) over the vector layout from a hand description's ``actuated`` ranges
+    (both hands alike); every other dim is unbounded."""
+    low, high = np.full(STATE_DIM, -np.inf), np.full(STATE_DIM, np.inf)
+    missing = [j for j in HAND_ACTUATED_JOINTS if j not in actuated]
+    if missing:
+        raise ValueError(f"hand joint ranges lack {missing}")
+    for side in SIDES:
+        for k, joint in enumerate(HAND_ACTUATED_JOINTS):
+            low[HAND_SLICES[side].start + k], high[HAND_SLICES[side].start + k] = actuated[joint]
+    return low, high
 
-    def __init__(self, limits: SafetyLimits):
+
+class StepLimiter:
+    """Limits how far consecutive commands (absolute, (64,)) may be apart, within ``bounds``."""
+
+    def __init__(self, limits: SafetyLimits,
+                 bounds: tuple[np.ndarray, np.ndarray] | None = None):
         self.limits = limits
+        self.bounds = bounds
         self.last: np.ndarray | None = None
 
     def reset(self, start: np.ndarray | None) -> None:
@@ -63,6 +80,8 @@ class StepLimiter:
     def limit(self, target: np.ndarray) -> tuple[np.ndarray, bool]:
         """(the command to send, whether it had to be limited); remembers it."""
         target = np.asarray(target, dtype=np.float64)
+        if self.bounds is not None:
+            target = np.clip(target, *self.bounds)
         if self.last is None:
             self.last = target.copy()
             return target.astype(np.float32), False

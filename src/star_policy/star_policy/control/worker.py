@@ -51,7 +51,8 @@ class InferenceWorker:
             wanted = self.controller.request(self.clock_ns())
             if not isinstance(wanted, Snapshot):
                 if wanted:                       # a chunk is wanted, the observation is not there
-                    self.report("observation", "; ".join(wanted))
+                    self.report("observation", "no chunk without a complete observation: "
+                                + "; ".join(wanted))
                 self._wake.wait(_POLL_S)
                 self._wake.clear()
                 continue

@@ -1,0 +1,108 @@
+"""Demonstrations and closed-loop evaluation in the sim: the scripted expert's plan, the
+collection pipeline (sim -> expert -> recorder -> export) and SR/TCR from real episode status."""
+import json
+import threading
+
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+
+from policy_fixtures import tiny_checkpoint
+from star_msgs_py.contract import SIDES, hand_joint_names
+from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, RobotVector, pack
+from star_policy.collect import collect
+from star_policy.evaluation import cli as eval_cli
+from star_policy.evaluation.metrics import summarize
+from star_policy.evaluation.runner import TrialRunner
+from star_policy.infer_node import PolicyNode
+from star_policy.simulation import SIM_TIME, SimSession, wait_for
+from star_sim_bridge.config import SimConfig
+from star_sim_bridge.expert import NoExpertError, plan_episode
+from star_sim_bridge.simulator import Simulation
+from star_sim_bridge.tasks.spec import load_task
+from star_teleop.dataset.reader import episode_paths, open_episode
+
+TASK = "multi_object_grasping"
+
+
+def measured_state(sim: Simulation) -> np.ndarray:
+    q, _ = sim.joint_state()
+    index = {n: i for i, n in enumerate(sim.joint_names)}
+    return pack(RobotVector(sim.ee_pose("left"), sim.ee_pose("right"),
+                            *(q[[index[n] for n in hand_joint_names(s)]] for s in SIDES)))
+
+
+def test_expert_plan_grasps_the_can_and_drops_it_in_the_trash_can():
+    sim = Simulation(SimConfig.load(None, task=TASK, seed=0, realtime=False, tactile_noise=False,
+                                    render={"width": 64, "height": 64}))
+    plan = plan_episode(sim.task, 0, measured_state(sim))
+    steps_per_command = 17                                        # ~30 Hz of 2 ms steps
+    for i in range(int(plan.duration_s / 0.002) + 250):
+        if i % steps_per_command == 0:
+            action = plan.action(i * 0.002)
+            for side in SIDES:
+                sim.command_ee(side, action[EE_SLICES[side]])
+                sim.command_hand(side, hand_joint_names(side), action[HAND_SLICES[side]])
+            sim.detect()
+        sim.step(sense=i % steps_per_command == 0)
+    assert sim.episode_status().sequence == "01010000"           # left_grasp_2, left_dispose_2
+    np.testing.assert_allclose(plan.action(plan.duration_s + 5.0), plan.waypoints[-1].vector)
+    with pytest.raises(NoExpertError, match="earbud_flipping"):
+        plan_episode(load_task("earbud_flipping"), 0, measured_state(sim))
+
+
+@pytest.mark.slow
+def test_collect_records_and_exports_expert_episodes(tmp_path):
+    report = collect(tmp_path, task=TASK, episodes=1, seed=0, render_size=64, keep_failed=True,
+                     log=lambda _: None)
+    episode = report["episodes"][0]
+    assert episode["kept"] and len(episode["sequence"]) == 8 and episode["sim_s"] > 8.0
+    paths = episode_paths(tmp_path / "dataset")
+    assert len(paths) == 1 and episode["frames"] > 240             # ~8.9 s at 30 Hz
+    with open_episode(paths[0]) as h5:
+        action, state = h5["action"][:], h5["observation/state"][:]
+        assert h5.attrs["operator"] == "scripted_expert"
+        assert h5["instruction"].asstr()[0] == load_task(TASK).instruction
+    assert action[:, 20].max() == pytest.approx(1.2)               # the left fingers closed
+    assert np.ptp(state[:, 1]) > 0.15                              # the left arm went to the bin
+    saved = json.loads((tmp_path / "collect.json").read_text())
+    assert saved["episodes"][0]["seed"] == 0 and (tmp_path / "dataset/norm_stats.json").is_file()
+
+
+@pytest.mark.slow
+def test_trials_report_sr_and_tcr_from_the_sims_episode_status(tmp_path):
+    ckpt = tiny_checkpoint(tmp_path / "ckpt")
+    with SimSession(task=TASK, seed=5, render_size=64) as session:
+        session.add(PolicyNode(context=session.context, parameter_overrides=[
+            SIM_TIME, Parameter("checkpoint", value=str(ckpt)), Parameter("enabled", value=False)]))
+        runner = TrialRunner(session)
+        first = []
+        trial = threading.Thread(target=lambda: first.append(runner.trial(TASK, 7, 1.5)))
+        trial.start()
+        wait_for(lambda: session.status is not None and session.status.seed == 7, 60.0,
+                 "the reset to seed 7")
+        top = float(session.sim.runner.sim.task.table["height"])
+        session.sim.runner.command(lambda sim: sim.teleport(     # the can lands in the trash can
+            objects={"can": (np.array([0.56, 0.0, top + 0.056]), (1.0, 0.0, 0.0, 0.0))}))
+        trial.join()
+        second = runner.trial(TASK, 8, 1.0)
+    assert first[0].status.sequence == "00010000" and second.status.sequence == "00000000"
+    assert first[0].sim_s >= 1.5 and first[0].commands > 10
+    report = summarize([first[0], second])
+    assert report["success_rate"] == 0.0
+    assert report["task_completion_rate"] == pytest.approx(1 / 16)
+    assert report["subtask_completion_rates"]["left_dispose_2"] == 0.5
+    assert [t["seed"] for t in report["trials"]] == [7, 8]
+
+
+@pytest.mark.slow
+def test_eval_command_runs_sim_and_policy_and_writes_the_report(tmp_path, capsys):
+    ckpt = tiny_checkpoint(tmp_path / "ckpt")
+    out = tmp_path / "eval.json"
+    assert eval_cli.main(["--checkpoint", str(ckpt), "--episodes", "1", "--seconds", "1.5",
+                          "--seed", "3", "--render-size", "64", "--report", str(out)]) == 0
+    assert "SR 0.00, TCR 0.000" in capsys.readouterr().out
+    report = json.loads(out.read_text())
+    assert report["episodes"] == 1 and report["trials"][0]["seed"] == 3
+    assert report["policy"]["counts"]["chunks"] >= 1 and report["trials"][0]["commands"] > 0
+    assert report["command_rate_hz"] <= 31.0              # never above the node's 30 Hz
