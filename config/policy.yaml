@@ -4,12 +4,14 @@ rate_hz: 30.0              # commands per second (the dataset's rate; chunk step
 replan_steps: 10           # a new chunk is computed after this many steps of the last (1..50)
 temporal_ensemble: false   # ACT's temporal ensembling over every chunk covering a tick
 ensemble_decay: 0.01       # its weight exp(-decay * i), i = 0 the oldest chunk
+stats_period_s: 10.0       # log chunk timing and command counts this often (wall clock); 0: never
 inference:
   num_steps: 10            # Euler steps of the flow (the paper: 10)
   seed: -1                 # noise seed per chunk: -1 random; >= 0 seed + chunk count (reproducible)
   device: cpu
   dtype: float32           # or bfloat16
-  num_threads: 0           # torch intra-op threads; 0: torch's default
+  num_threads: 0           # torch intra-op threads; 0: every core but one (2 cores: 1, which
+                           # bench/policy_node.py measured faster than 2 next to the camera traffic)
 # Observation streams older than this (header stamp vs the node's clock) make the node hold the
 # last command and stop computing chunks (the instruction is latched and never ages).
 max_age_s:

@@ -5,6 +5,7 @@ runs for real when its part exists, and otherwise says plainly what is missing.
 """
 from __future__ import annotations
 
+import json
 import sys
 import time
 from collections.abc import Callable
@@ -265,8 +266,40 @@ def stage_record() -> str:
             f"{exported.path} ({'; '.join(shapes)}; instruction {instruction!r})")
 
 
-def stage_policy() -> str:
-    raise Missing("VTLA model (issue #6) and the policy node driving the sim (no issue filed yet)")
+def stage_policy(episodes: int = 6, train_seconds: float = 120.0, trials: int = 2,
+                 trial_seconds: float = 10.0) -> str:
+    """Scripted demonstrations in the sim (sim -> expert -> recorder -> export), a short
+    training run of the `tiny` model on them, then the policy node driving the sim in closed
+    loop (real DDS, sim time, as fast as the CPU allows): SR and TCR as the paper defines them."""
+    import shutil
+
+    from star_policy.collect import collect
+    from star_policy.evaluation.cli import evaluate
+    from star_policy.training.config import load_train_config
+    from star_policy.training.trainer import Trainer
+
+    root = OUT / "policy"
+    shutil.rmtree(root, ignore_errors=True)
+    quiet = lambda _line: None  # noqa: E731
+    demos = collect(root / "demos", task="multi_object_grasping", episodes=episodes, log=quiet)
+    kept = [e for e in demos["episodes"] if e["kept"]]
+    result = Trainer(load_train_config("tiny"), root / "demos" / "dataset", root / "run",
+                     log=quiet).run(time_budget_s=train_seconds)
+    report = evaluate(result.checkpoint, task="multi_object_grasping",
+                      seeds=list(range(1000, 1000 + trials)), seconds=trial_seconds, log=quiet)
+    (root / "eval.json").write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+    expert_tcr = sum(e["task_completion_rate"] for e in kept) / len(kept)
+    loss = result.history[-1]["loss"] if result.history else float("nan")
+    policy = report["policy"]
+    return (f"expert: {len(kept)} of {episodes} demonstrations kept ({demos['frames']} frames, "
+            f"expert TCR {expert_tcr:.2f} on them: it scripts the left hand's can only); tiny "
+            f"trained {result.steps} steps in {train_seconds:g} s (loss {loss:.3f}); policy node in "
+            f"the loop for {trials} x {trial_seconds:g} sim s: SR {report['success_rate']:.2f}, "
+            f"TCR {report['task_completion_rate']:.3f}, {report['command_rate_hz']:.1f} commands/s "
+            f"(sim time), chunk inference {policy['inference_ms_median']} ms median, "
+            f"{policy['counts'].get('refused_chunks', 0)} chunks refused by the safety checks. "
+            f"Plainly: minutes of CPU training from scratch learn only a rough average motion, "
+            f"not the grasp; the pipeline is what this shows. Report in {root / 'eval.json'}")
 
 
 STAGES: list[tuple[str, Callable[[], str]]] = [

@@ -103,7 +103,9 @@ def test_commands_at_its_rate_in_sim_time_against_the_sim(ros, checkpoints):
 def test_holds_on_stale_cameras_and_rejects_bad_messages(ros, checkpoints):
     log = ros.subscribe("/rosout", Log, 100)
     ee = inbox(ros, "left_arm/ee_command")
-    policy = start_policy(ros, checkpoints["small"], **{"max_age_s.cameras": 0.15})
+    policy = start_policy(ros, checkpoints["small"], **{    # only the cameras can go stale here
+        "max_age_s.cameras": 0.15, "max_age_s.joint_states": 1.0, "max_age_s.ee_pose": 1.0,
+        "max_age_s.tactile": 1.0})
     traffic = Traffic(ros, seconds=4.0).start(camera_seconds=2.0)
     ee.wait_for(20, timeout=30.0)
     bad = JointState(name=[n for s in SIDES for n in hand_joint_names(s)],

@@ -17,9 +17,12 @@ model errors each log one throttled warning and the node holds its last command.
 """
 from __future__ import annotations
 
+import sys
 import time
 
+import rclpy.clock
 import torch
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
@@ -66,8 +69,7 @@ class PolicyNode(Node):
                              "runs/tiny/checkpoints/last (made by star-train)")
         if s.inference.dtype not in _DTYPES:
             raise ValueError(f"inference.dtype must be one of {sorted(_DTYPES)}")
-        if s.inference.num_threads:
-            torch.set_num_threads(s.inference.num_threads)
+        torch.set_num_threads(s.inference.torch_threads())
         self.policy = VTLAPolicy.from_checkpoint(checkpoint, device=s.inference.device,
                                                  dtype=_DTYPES[s.inference.dtype])
         cfg = self.policy.model.cfg
@@ -96,6 +98,10 @@ class PolicyNode(Node):
         self._chunks = 0
         self.worker = InferenceWorker(self.controller, self._infer, self._now_ns, self._warn).start()
         self.create_timer(1.0 / s.rate_hz, self._tick)
+        if s.stats_period_s > 0:
+            self._stats_from: dict[str, int] = {}
+            self.create_timer(s.stats_period_s, self._log_stats,
+                              clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME))
         self.get_logger().info(
             f"policy {cfg.name} from {checkpoint}: {self.policy.model.num_parameters() / 1e6:.1f} M "
             f"parameters, commands at {s.rate_hz:g} Hz, a new chunk every {s.replan_steps} steps"
@@ -163,6 +169,24 @@ class PolicyNode(Node):
         self.published["ee_command"] += 1
         self.published["joint_command"] += 1
 
+    def _log_stats(self) -> None:
+        """One info line: chunks, model time and observation -> first command latency since the
+        last line (node clock), and what the counters did."""
+        before = self._stats_from
+        counts = {k: v - before.get(k, 0) for k, v in self.controller.counts.items()
+                  if v != before.get(k, 0)}
+        self._stats_from = dict(self.controller.counts)
+        if not counts:
+            return
+        new = counts.get("chunks", 0)
+        timings = list(self.controller.timings)[-new:] if new else []
+        inference = list(self.worker.inference_s)[-new:] if new else []
+        latency = [t.first_command_ns - t.newest_sample_ns for t in timings if t.first_command_ns]
+        median = lambda xs: sorted(xs)[len(xs) // 2] if xs else float("nan")  # noqa: E731
+        self.get_logger().info(
+            f"stats: {new} chunks, model {1e3 * median(inference):.0f} ms, newest "
+            f"observation -> first command {median(latency) / 1e6:.0f} ms (medians); {counts}")
+
     def _on_parameters(self, params: list[Parameter]) -> SetParametersResult:
         for param in params:
             if param.name == "enabled":
@@ -188,8 +212,18 @@ class PolicyNode(Node):
         super().destroy_node()
 
 
+GIL_SWITCH_INTERVAL_S = 1e-4
+"""The model runs thousands of small torch ops per chunk, each releasing and retaking the GIL
+while the executor thread decodes messages; Python's default 5 ms switch interval can make each
+retake wait. bench/policy_node.py measured the cpu preset's chunk in the node at 245-273 ms with
+0.1 ms against 278-282 ms with the default (single-threaded executor; with rclpy's
+multi-threaded executor it was 1.3-9 s). Process-wide, so set by the mains that run the node."""
+
+
 def main(argv: list[str] | None = None) -> int:
-    return node_main("star_policy infer", DESCRIPTION, lambda: [PolicyNode()], argv)
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
+    return node_main("star_policy infer", DESCRIPTION, lambda: [PolicyNode()], argv,
+                     make_executor=SingleThreadedExecutor)
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,6 +23,10 @@ class InferenceSettings:
     dtype: str = "float32"
     num_threads: int = 0
 
+    def torch_threads(self) -> int:
+        """``num_threads``, or for 0 every core but one (left to the executor and DDS)."""
+        return self.num_threads if self.num_threads > 0 else max(1, (os.cpu_count() or 2) - 1)
+
 
 @dataclass(frozen=True)
 class PolicySettings:
@@ -29,6 +34,7 @@ class PolicySettings:
     replan_steps: int = 10
     temporal_ensemble: bool = False
     ensemble_decay: float = 0.01
+    stats_period_s: float = 10.0
     inference: InferenceSettings = field(default_factory=InferenceSettings)
     max_age_s: dict[str, float] = field(default_factory=lambda: dict.fromkeys(AGE_GROUPS, 0.2))
     limits: SafetyLimits = field(default_factory=SafetyLimits)

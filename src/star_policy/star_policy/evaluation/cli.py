@@ -31,16 +31,18 @@ def evaluate(checkpoint: str | None, *, task: str, seeds: Sequence[int], seconds
              external: bool = False, realtime: bool = False, render_size: int = 224,
              policy_parameters: dict | None = None, log=print) -> dict:
     """Run the trials and return the summary (``metrics.summarize``) plus the setup."""
+    from ..infer_node import GIL_SWITCH_INTERVAL_S, PolicyNode
+
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     with SimSession(task=task, seed=seeds[0], realtime=realtime, render_size=render_size,
                     launch_sim=not external) as session:
         policy = None
         if not external:
-            from ..infer_node import PolicyNode
-
             params = [SIM_TIME, Parameter("checkpoint", value=str(checkpoint)),
                       Parameter("enabled", value=False)]
             params += [Parameter(k, value=v) for k, v in (policy_parameters or {}).items()]
-            policy = session.add(PolicyNode(context=session.context, parameter_overrides=params))
+            policy = session.add(PolicyNode(context=session.context, parameter_overrides=params),
+                                 own_executor=True)      # as its main runs it
         results = TrialRunner(session).run(task, seeds, seconds, log)
         report = summarize(results)
         if policy is not None:
