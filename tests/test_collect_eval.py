@@ -51,7 +51,6 @@ def test_expert_plan_grasps_the_can_and_drops_it_in_the_trash_can():
         plan_episode(load_task("earbud_flipping"), 0, measured_state(sim))
 
 
-@pytest.mark.slow
 def test_collect_records_and_exports_expert_episodes(tmp_path):
     report = collect(tmp_path, task=TASK, episodes=1, seed=0, render_size=64, keep_failed=True,
                      log=lambda _: None)
@@ -69,7 +68,6 @@ def test_collect_records_and_exports_expert_episodes(tmp_path):
     assert saved["episodes"][0]["seed"] == 0 and (tmp_path / "dataset/norm_stats.json").is_file()
 
 
-@pytest.mark.slow
 def test_trials_report_sr_and_tcr_from_the_sims_episode_status(tmp_path):
     ckpt = tiny_checkpoint(tmp_path / "ckpt")
     with SimSession(task=TASK, seed=5, render_size=64) as session:
@@ -95,7 +93,6 @@ def test_trials_report_sr_and_tcr_from_the_sims_episode_status(tmp_path):
     assert [t["seed"] for t in report["trials"]] == [7, 8]
 
 
-@pytest.mark.slow
 def test_eval_command_runs_sim_and_policy_and_writes_the_report(tmp_path, capsys):
     ckpt = tiny_checkpoint(tmp_path / "ckpt")
     out = tmp_path / "eval.json"
