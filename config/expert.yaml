@@ -6,15 +6,17 @@
 # Tasks listed here have a plan; any other task makes the expert refuse (it says so).
 multi_object_grasping:
   # Per hand: which object to pick and where to drop it; a hand not listed holds its start pose.
-  # Only the left hand's can is scripted: measured on seeds 0..29 (ideal taxels, direct sim
-  # stepping) it grasps the can and drops it into the trash can every time, i.e. subtasks
-  # left_grasp_2 and left_dispose_2: TCR 2/8 = 0.25, never a success (8/8). The same side grasp
-  # mirrored to the right hand missed the low snack box and bottle cap (the palm's edge meets
-  # the table first), so the right hand holds.
+  # Only the left hand's can is scripted: subtasks left_grasp_2 and left_dispose_2, i.e. TCR 2/8
+  # = 0.25 at best and never a success (8/8). Measured with direct sim stepping and commands
+  # every 34, 68 or 100 ms at random (the timing the nodes give on a loaded CPU): 20 of 20 seeds.
+  # Earlier settings (grasp 1 cm lower, 1.5/1.2 s reach/approach) worked with regular commands
+  # but stalled 12-22 mm short of far cans (x > 0.61 m) under jittered ones: the IK's solution
+  # branch depends on the command history near the arm's reach limit. The same grasp mirrored
+  # to the right hand missed the low snack box and bottle cap, so the right hand holds.
   hands:
     left:
       object: can
-      grasp_height: 0.035         # grasp point above the object's centre (the can is 0.1 m tall)
+      grasp_height: 0.045         # grasp point above the object's centre (the can is 0.1 m tall)
       drop: [0.56, 0.0, 0.97]     # grasp point over the trash can's opening
   # Side grasp (left hand; the right hand mirrors it through the x-z plane): palm normal and
   # finger direction in base_link, fingers pitched 20 degrees down.
@@ -26,5 +28,5 @@ multi_object_grasping:
   open_hand: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
   closed_hand: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.2, 1.2, 1.2, 1.2]   # contract joint order
   # Phase durations (s); each phase moves on a minimum-jerk profile and then holds.
-  phases: {reach: 1.5, approach: 1.2, settle: 0.4, close: 1.0, lift: 1.2, carry: 1.5, release: 0.8,
+  phases: {reach: 2.0, approach: 2.0, settle: 0.4, close: 1.0, lift: 1.2, carry: 1.5, release: 0.8,
            retreat: 1.2}

@@ -42,6 +42,21 @@ def claim_domain_id(first: int = 20, last: int = 99) -> int:
     raise RuntimeError(f"every ROS_DOMAIN_ID in {first}..{last} is claimed by another process")
 
 
+GIL_SWITCH_INTERVAL_S = 1e-4
+
+
+def short_gil_switch_interval() -> None:
+    """Let a thread that wants the GIL get it within 0.1 ms instead of Python's default 5 ms.
+
+    For processes where a compute thread that keeps releasing and retaking the GIL (torch ops,
+    mj_step) shares the interpreter with busy executor threads: each retake could wait a full
+    interval. Measured on the 2-core machine: the policy node's ``cpu`` chunk 245-273 ms vs
+    278-282 ms; sim + expert + recorder in one process (star-collect) 11 s per 8.9 sim s
+    episode vs 30-53 s. Process-wide; called by the mains and sessions that need it.
+    """
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
+
+
 def shutdown_executor(executor, timeout_sec: float = 1.0) -> None:
     """Shut an executor down and wait until no callback of it runs any more.
 

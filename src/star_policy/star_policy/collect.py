@@ -1,6 +1,7 @@
 """``star-collect`` (``ros2 run star_policy collect``): a demonstration dataset from the simulator,
 no hardware: the sim node, the scripted expert node and the recorder node run in this process
-on real DDS (sim time, as fast as the CPU allows); each episode is reset with its own seed,
+on real DDS on sim time (the sim paced at real time, so the expert's 30 Hz commands keep up on
+a loaded CPU; ``--fast``: as fast as the CPU allows); each episode is reset with its own seed,
 recorded to MCAP while the expert plays it, and the kept episodes are exported to the 30 Hz
 HDF5 training dataset (``star-export``'s code). As an operator would, it discards (recorder
 ``discard_episode``) the episodes in which the expert completed no subtask, unless
@@ -35,8 +36,8 @@ REPORT = "collect.json"
 
 
 def collect(output: str | Path, *, task: str, episodes: int, seed: int = 0,
-            render_size: int = 224, keep_failed: bool = False, timeout_s: float = 300.0,
-            log=print) -> dict:
+            render_size: int = 224, keep_failed: bool = False, realtime: bool = True,
+            timeout_s: float = 300.0, log=print) -> dict:
     """Record ``episodes`` expert episodes (seeds ``seed``, ``seed + 1``, ...) and export the
     kept ones; returns the report (also written to ``<output>/collect.json``)."""
     from star_sim_bridge.expert_node import ExpertNode
@@ -47,8 +48,9 @@ def collect(output: str | Path, *, task: str, episodes: int, seed: int = 0,
     output = Path(output)
     shutil.rmtree(output, ignore_errors=True)
     report = {"task": task, "source": "scripted expert (star_sim_bridge.expert)", "episodes": []}
-    with SimSession(task=task, seed=seed, render_size=render_size) as session:
-        expert = session.add(ExpertNode(context=session.context, parameter_overrides=[SIM_TIME]))
+    with SimSession(task=task, seed=seed, render_size=render_size, realtime=realtime) as session:
+        expert = session.add(ExpertNode(context=session.context, parameter_overrides=[SIM_TIME]),
+                             own_executor=True)
         session.add(RecorderNode(context=session.context, parameter_overrides=[
             SIM_TIME, Parameter("output_dir", value=str(output / "episodes")),
             Parameter("task", value=task), Parameter("operator", value="scripted_expert"),
@@ -111,11 +113,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--render-size", type=int, default=224, help="camera images, square")
     parser.add_argument("--keep-failed", action="store_true",
                         help="keep episodes in which the expert completed no subtask")
+    parser.add_argument("--fast", action="store_true",
+                        help="run the sim as fast as the CPU allows (default: real time)")
     args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
     force_localhost_discovery()
     claim_domain_id()
     collect(args.output, task=args.task, episodes=args.episodes, seed=args.seed,
-            render_size=args.render_size, keep_failed=args.keep_failed)
+            render_size=args.render_size, keep_failed=args.keep_failed,
+            realtime=not args.fast)
     return 0
 
 

@@ -17,7 +17,6 @@ model errors each log one throttled warning and the node holds its last command.
 """
 from __future__ import annotations
 
-import sys
 import time
 
 import rclpy.clock
@@ -35,7 +34,7 @@ from star_msgs_py.image_codec import decode_image
 from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
 from star_msgs_py.pose_codec import decode_pose, encode_pose
 from star_msgs_py.qos import qos_for, subscriber_qos
-from star_msgs_py.runtime import node_main, topic_parameter
+from star_msgs_py.runtime import node_main, short_gil_switch_interval, topic_parameter
 from star_msgs_py.stamps import stamp_to_ns
 from star_msgs_py.tactile_codec import decode_tactile
 from star_msgs_py.vectors import EE_SLICES, HAND_SLICES
@@ -212,16 +211,8 @@ class PolicyNode(Node):
         super().destroy_node()
 
 
-GIL_SWITCH_INTERVAL_S = 1e-4
-"""The model runs thousands of small torch ops per chunk, each releasing and retaking the GIL
-while the executor thread decodes messages; Python's default 5 ms switch interval can make each
-retake wait. bench/policy_node.py measured the cpu preset's chunk in the node at 245-273 ms with
-0.1 ms against 278-282 ms with the default (single-threaded executor; with rclpy's
-multi-threaded executor it was 1.3-9 s). Process-wide, so set by the mains that run the node."""
-
-
 def main(argv: list[str] | None = None) -> int:
-    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
+    short_gil_switch_interval()    # the model thread next to the executor thread
     return node_main("star_policy infer", DESCRIPTION, lambda: [PolicyNode()], argv,
                      make_executor=SingleThreadedExecutor)
 

@@ -21,7 +21,7 @@ from star_msgs_py import contract
 from star_msgs_py.contract import SERVICES, SIM_NODE_NAME
 from star_msgs_py.episode_codec import EpisodeStatus, decode_episode_status
 from star_msgs_py.qos import subscriber_qos
-from star_msgs_py.runtime import SpinThread, shutdown_executor
+from star_msgs_py.runtime import SpinThread, short_gil_switch_interval, shutdown_executor
 
 SIM_TIME = Parameter("use_sim_time", value=True)
 
@@ -46,6 +46,7 @@ class SimSession:
 
     def __init__(self, *, task: str, seed: int = 0, realtime: bool = False,
                  render_size: int = 224, tactile_noise: bool = True, launch_sim: bool = True):
+        short_gil_switch_interval()       # many busy threads share this interpreter
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.nodes: list[Node] = []

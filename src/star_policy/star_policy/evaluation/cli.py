@@ -31,9 +31,8 @@ def evaluate(checkpoint: str | None, *, task: str, seeds: Sequence[int], seconds
              external: bool = False, realtime: bool = False, render_size: int = 224,
              policy_parameters: dict | None = None, log=print) -> dict:
     """Run the trials and return the summary (``metrics.summarize``) plus the setup."""
-    from ..infer_node import GIL_SWITCH_INTERVAL_S, PolicyNode
+    from ..infer_node import PolicyNode
 
-    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     with SimSession(task=task, seed=seeds[0], realtime=realtime, render_size=render_size,
                     launch_sim=not external) as session:
         policy = None
