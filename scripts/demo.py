@@ -290,13 +290,15 @@ def stage_policy(episodes: int = 6, train_seconds: float = 120.0, trials: int = 
     (root / "eval.json").write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
     expert_tcr = sum(e["task_completion_rate"] for e in kept) / len(kept)
     loss = result.history[-1]["loss"] if result.history else float("nan")
-    policy = report["policy"]
+    policy = {k: float("nan") if v is None else v for k, v in report["policy"].items()}
     return (f"expert: {len(kept)} of {episodes} demonstrations kept ({demos['frames']} frames, "
             f"expert TCR {expert_tcr:.2f} on them: it scripts the left hand's can only); tiny "
             f"trained {result.steps} steps in {train_seconds:g} s (loss {loss:.3f}); policy node in "
             f"the loop for {trials} x {trial_seconds:g} sim s: SR {report['success_rate']:.2f}, "
             f"TCR {report['task_completion_rate']:.3f}, {report['command_rate_hz']:.1f} commands/s "
-            f"(sim time), chunk inference {policy['inference_ms_median']} ms median, "
+            f"(sim time), chunk inference {policy['inference_ms_median']:.0f} ms median (wall; "
+            f"observation -> command {policy['observation_to_command_sim_ms_median']:.0f} ms of "
+            f"sim time; sim, renderer and policy share the 2 cores), "
             f"{policy['counts'].get('refused_chunks', 0)} chunks refused by the safety checks. "
             f"Plainly: minutes of CPU training from scratch learn only a rough average motion, "
             f"not the grasp; the pipeline is what this shows. Report in {root / 'eval.json'}")

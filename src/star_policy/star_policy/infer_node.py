@@ -79,7 +79,6 @@ class PolicyNode(Node):
                                 s.ensemble_decay if s.temporal_ensemble else None)
         self.controller = PolicyController(cache, chunker, s.limits,
                                            hand_joint_bounds(load_hand_spec()["actuated"]))
-        self.published = {"ee_command": 0, "joint_command": 0}
         self.rejected: dict[str, int] = {}
         self._last_warning: dict[str, float] = {}
         self._hand_names = {side: hand_joint_names(side) for side in SIDES}
@@ -123,7 +122,7 @@ class PolicyNode(Node):
             return self._now_ns(), str(msg.data)
         stamp = stamp_to_ns(msg.header.stamp)
         if key.endswith("/image"):
-            return stamp, decode_image(msg, as_rgb=True, copy=True)
+            return stamp, decode_image(msg, as_rgb=True)     # a view that keeps msg.data alive
         if key.endswith("/tactile"):
             return stamp, decode_tactile(msg)[0]
         if key == "joint_states":
@@ -165,8 +164,6 @@ class PolicyNode(Node):
             self._pub[f"{side}_hand/joint_command"].publish(
                 encode_joint_state(self._hand_names[side], command[HAND_SLICES[side]],
                                    stamp_ns=stamp_ns))
-        self.published["ee_command"] += 1
-        self.published["joint_command"] += 1
 
     def _log_stats(self) -> None:
         """One info line: chunks, model time and observation -> first command latency since the

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -45,14 +46,23 @@ def evaluate(checkpoint: str | None, *, task: str, seeds: Sequence[int], seconds
         results = TrialRunner(session).run(task, seeds, seconds, log)
         report = summarize(results)
         if policy is not None:
-            inference = sorted(policy.worker.inference_s)
-            report["policy"] = {"checkpoint": str(checkpoint), "counts": dict(policy.controller.counts),
-                                "inference_ms_median": round(1e3 * inference[len(inference) // 2], 2)
-                                if inference else None,
-                                "parameters": policy_parameters or {}}
+            report["policy"] = policy_summary(policy, checkpoint, policy_parameters)
     report["setup"] = {"seconds": seconds, "seeds": list(seeds), "realtime": realtime,
                        "render_size": render_size, "external": external}
     return report
+
+
+def policy_summary(policy, checkpoint, parameters: dict | None) -> dict:
+    """The in-process policy node's counters and timing: model wall time per chunk, and the
+    latency that matters in the loop, newest observation -> first command, in sim time."""
+    def median(values):
+        return round(statistics.median(values), 2) if values else None
+    latency = [(t.first_command_ns - t.newest_sample_ns) / 1e6 for t in policy.controller.timings
+               if t.first_command_ns]
+    return {"checkpoint": str(checkpoint), "counts": dict(policy.controller.counts),
+            "inference_ms_median": median([1e3 * t for t in policy.worker.inference_s]),
+            "observation_to_command_sim_ms_median": median(latency),
+            "parameters": parameters or {}}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
