@@ -65,7 +65,7 @@ def collect(output: str | Path, *, task: str, episodes: int, seed: int = 0,
                      timeout_s, "the expert's plan")
             if expert.playing != start:
                 raise RuntimeError(f"the scripted expert refused: {expert.refused[1]}")
-            started = call(session.probe, clients["recorder/start"].call_async(trigger.Request()),
+            started = call(clients["recorder/start"].call_async(trigger.Request()),
                            timeout_s, "recorder start")
             if not started.success:
                 raise RuntimeError(f"recorder start failed: {started.message}")
@@ -74,7 +74,7 @@ def collect(output: str | Path, *, task: str, episodes: int, seed: int = 0,
             status = session.status
             keep = keep_failed or any(status.completed)
             end = "recorder/stop" if keep else "recorder/discard"
-            stopped = call(session.probe, clients[end].call_async(trigger.Request()), timeout_s, end)
+            stopped = call(clients[end].call_async(trigger.Request()), timeout_s, end)
             if not stopped.success:
                 raise RuntimeError(f"{end} failed: {stopped.message}")
             sim_s = (session.now_ns() - start_ns) / 1e9

@@ -35,7 +35,7 @@ def wait_for(predicate: Callable[[], bool], timeout: float, what: str) -> None:
         time.sleep(0.01)
 
 
-def call(node: Node, future, timeout: float, what: str):
+def call(future, timeout: float, what: str):
     """The result of an rclpy future completed by the background executor."""
     wait_for(future.done, timeout, what)
     return future.result()
@@ -56,7 +56,7 @@ class SimSession:
         self.probe = self.add(Node("star_session", context=self.context,
                                    parameter_overrides=[SIM_TIME]))
         self._status: EpisodeStatus | None = None
-        self._status_lock = threading.Condition()
+        self._status_lock = threading.Lock()
         spec = contract.topic("episode/status")
         self.probe.create_subscription(contract.message_class(spec.msg_type), spec.name,
                                        self._on_status, subscriber_qos(spec))
@@ -89,7 +89,6 @@ class SimSession:
     def _on_status(self, msg) -> None:
         with self._status_lock:
             self._status = decode_episode_status(msg)
-            self._status_lock.notify_all()
 
     @property
     def status(self) -> EpisodeStatus | None:
@@ -107,14 +106,14 @@ class SimSession:
                  timeout, f"the sim's {SERVICES['sim/reset'].name} and parameter services")
         wait_for(lambda: self.status is not None, timeout, "the sim's first episode status")
         previous = self.status
-        results = call(self.probe, self._params.set_parameters(
+        results = call(self._params.set_parameters(
             [Parameter("task", value=task), Parameter("seed", value=int(seed))]), timeout,
             "setting the sim's task and seed").results
         if not all(r.successful for r in results):
             raise RuntimeError(f"the sim refused task {task!r} seed {seed}: "
                                f"{[r.reason for r in results]}")
         request = contract.service_class(SERVICES["sim/reset"].srv_type).Request()
-        response = call(self.probe, self._reset.call_async(request), timeout, "/sim/reset")
+        response = call(self._reset.call_async(request), timeout, "/sim/reset")
         if not response.success:
             raise RuntimeError(response.message)
 

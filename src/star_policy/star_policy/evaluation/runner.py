@@ -43,7 +43,7 @@ class TrialRunner:
     def enable(self, enabled: bool) -> None:
         wait_for(self._policy.services_are_ready, self.timeout_s,
                  f"the policy node's parameter services ({POLICY_NODE_NAME})")
-        results = call(self.session.probe, self._policy.set_parameters(
+        results = call(self._policy.set_parameters(
             [Parameter("enabled", value=enabled)]), self.timeout_s, "enabling the policy").results
         if not results[0].successful:
             raise RuntimeError(f"the policy node refused enabled={enabled}: {results[0].reason}")
