@@ -105,3 +105,14 @@ def test_cli_trains_and_writes_a_checkpoint(dataset_dir, tmp_path, capsys):
     assert cli.main(["--dataset", str(dataset_dir), "--output", str(tmp_path), "--steps", "2"]) == 0
     assert "done at step 2" in capsys.readouterr().out
     assert (tmp_path / "checkpoints" / "last" / "model.safetensors").is_file()
+
+
+def test_dataloader_workers_give_the_same_run(dataset_dir, tmp_path):
+    runs = []
+    for workers in (0, 2):
+        cfg = recipe(steps=2)
+        cfg = dataclasses.replace(cfg, data=dataclasses.replace(cfg.data, num_workers=workers))
+        trainer = Trainer(cfg, dataset_dir, tmp_path / str(workers), log=lambda _: None)
+        trainer.run()
+        runs.append(trainer.model.state_dict())
+    assert all(torch.equal(runs[0][k], runs[1][k]) for k in runs[0])
