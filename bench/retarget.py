@@ -192,7 +192,7 @@ def latency_benchmark(seconds: float) -> None:
                                                qos_for(topic(f"glove/{side}"))) for side in SIDES}
     relay_in = probe.create_publisher(JointState, "/bench/relay_in", qos_for("sensor"))
     paddle = probe.create_publisher(Joy, topic("paddle").name, qos_for(topic("paddle")))
-    spin = SpinThread([probe], context=context, num_threads=2).start()
+    spin = SpinThread([probe], context=context).start()
     try:
         deadline = time.monotonic() + 30
         while (paddle.get_subscription_count() < 1 or relay_in.get_subscription_count() < 1

@@ -132,7 +132,7 @@ for k in counts:
            if spec.qos in ("sensor", "state") else subscriber_qos(spec))
     node.create_subscription(message_class(spec.msg_type), spec.name,
                              lambda _m, k=k: counts.__setitem__(k, counts[k] + 1), qos, raw=True)
-spin = SpinThread([node], num_threads=2).start()
+spin = SpinThread([node]).start()
 print("ready", flush=True)
 sys.stdin.readline()
 counts.update({k: 0 for k in counts})
@@ -187,7 +187,7 @@ def bench_node(seconds: float) -> None:
                 node = SimNode(parameter_overrides=[
                     Parameter("realtime", value=realtime), Parameter("render_width", value=width),
                     Parameter("render_height", value=height)])
-                spin = SpinThread([node], num_threads=2).start()
+                spin = SpinThread([node]).start()
                 time.sleep(2.0)                                   # discovery, warm-up
                 counter.start()
                 sent0 = dict(node.published)

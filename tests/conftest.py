@@ -6,9 +6,13 @@ import os
 
 import pytest
 
-from star_msgs_py.runtime import claim_domain_id, force_localhost_discovery
+from star_msgs_py.runtime import claim_domain_id, force_localhost_discovery, short_gil_switch_interval
 
 force_localhost_discovery()
+# Every node of a test shares this interpreter (in production each has its own process): the
+# sim thread, which releases the GIL in every mj_step, would otherwise wait up to 5 ms to get
+# it back from busy executor threads and fall to a fraction of real time.
+short_gil_switch_interval()
 # OpenMP threads that spin-wait make torch 10-20x slower when the cores are shared (measured on
 # this 2-core machine under load); passive waiting must be set before torch is imported.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")

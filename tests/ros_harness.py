@@ -59,12 +59,12 @@ class Inbox:
 
 
 class RosHarness:
-    """Nodes, publishers and inboxes for one test, spinning in a background thread."""
+    """Nodes, publishers and inboxes for one test, each node spinning in a background thread."""
 
     def __init__(self, context) -> None:
         self.context = context
         self._nodes: list[Node] = []
-        self._spin = SpinThread(context=context, num_threads=4).start()
+        self._spin = SpinThread(context=context).start()
         self.probe = self.node("test_probe")
 
     def node(self, name: str, **kwargs) -> Node:

@@ -58,16 +58,19 @@ def test_a_generated_glove_session_teleoperates_the_simulated_robot(ros, sim):
     assert replay.finished.wait(60), "the generated session played to its end"
     assert teleop.engaged, "the session's paddle press engaged the teleop"
     commanded = np.array([decode_joint_state(m, hand_joint_names(SIDE))[INDEX] for m in commands.messages])
-    assert len(commanded) > 100 and np.ptp(commanded) > 0.3, "the session flexes the index finger"
+    # The teleop retargets the latest glove sample (a loaded machine skips stale ones), so the
+    # command count depends on the machine; the motion's range does not.
+    assert len(commanded) > 10 and np.ptp(commanded) > 0.3, "the session flexes the index finger"
 
-    def simulated_index():
-        return np.array([decode_joint_state(m, [f"{SIDE}_index_mcp"])[0] for m in states.messages])
+    def simulated_index(msg):
+        return decode_joint_state(msg, [f"{SIDE}_index_mcp"])[0]
     # All nodes share this process, so the sim may work through its command backlog late.
-    ros.wait_until(lambda: abs(simulated_index()[-1] - commanded[-1]) < 0.1, 30,
+    ros.wait_until(lambda: abs(simulated_index(states.last) - commanded[-1]) < 0.1, 30,
                    "the simulated hand to settle on the last command")
     assert sum(sim.rejected.values()) == 0, f"the sim rejected commands: {dict(sim.rejected)}"
     # The hand followed the commands over their range, not only at the end.
-    assert simulated_index().max() > commanded.min() + 0.6 * np.ptp(commanded)
+    followed = max(simulated_index(m) for m in states.messages)
+    assert followed > commanded.min() + 0.6 * np.ptp(commanded)
     # The arm follows the tracker from where it was when the operator engaged (no jump).
     first, last = decode_pose(ee_commands.messages[0]), decode_pose(ee_commands.last)
     pose_at_engage = decode_pose(ee_poses.messages[0])
@@ -91,9 +94,9 @@ def test_the_paddle_records_an_episode_with_the_real_recorder(ros, tmp_path):
     ros.wait_until(lambda: all(teleop.episode_clients[a].service_is_ready()
                                for a in ("start_episode", "stop_episode")), 20, "recorder services")
 
-    def stream(seconds):
+    def stream(seconds=30.0, until=lambda: False):
         end = time.monotonic() + seconds
-        while time.monotonic() < end:
+        while time.monotonic() < end and not until():
             pub[f"glove/{SIDE}"].publish(encode_joint_state(glove.joint_names, angles))
             pub[f"tracker/{SIDE}"].publish(encode_pose(np.array([1.0, 0.5, 1.2, 0, 0, 0, 1.0])))
             pub[f"{SIDE}_arm/ee_pose"].publish(encode_pose(np.array([0.4, -0.25, 0.95, 0, 0, 0, 1.0]),
@@ -111,15 +114,20 @@ def test_the_paddle_records_an_episode_with_the_real_recorder(ros, tmp_path):
     press(buttons["engage"])
     press(buttons["start_episode"])
     ros.wait_until(lambda: recorder.recorder.recording is not None, 20, "the episode to start")
-    stream(1.5)
+    hand_topic = topic(f"{SIDE}_hand/joint_command").name
+
+    def hand_commands_received():
+        progress = recorder.recorder.progress() or {}
+        return progress[hand_topic].received if hand_topic in progress else 0
+    stream(until=lambda: hand_commands_received() >= 30)
     press(buttons["stop_episode"])
-    ros.wait_until(lambda: recorder.recorder.recording is None, 20, "the episode to stop")
+    ros.wait_until(lambda: recorder.recorder.last_result is not None, 20, "the episode file to be sealed")
 
     files = list(tmp_path.glob("*/*_0.mcap"))
     assert len(files) == 1, files
     with open(files[0], "rb") as handle:
         reader = make_reader(handle, decoder_factories=[DecoderFactory()])
         recorded = [msg for _, channel, _, msg in reader.iter_decoded_messages()
-                    if channel.topic == topic(f"{SIDE}_hand/joint_command").name]
-    assert len(recorded) > 30, "the paddle-started episode holds the teleop's hand commands"
+                    if channel.topic == hand_topic]
+    assert len(recorded) >= 30, "the paddle-started episode holds the teleop's hand commands"
     assert list(recorded[-1].name) == hand_joint_names(SIDE)

@@ -116,41 +116,59 @@ def call_service(node, srv_type: type, name: str, request: object | None = None,
 
 
 class SpinThread:
-    """Spin nodes in a background executor thread; ``stop()`` (or leaving the ``with``) joins it.
+    """Spin nodes in the background, each in a single-threaded executor and thread of its own,
+    as if each had its own process; ``stop()`` (or leaving the ``with``) joins them.
 
+    Why not one multi-threaded executor for all: rclpy's Python executors rebuild their wait
+    set over every entity they hold on each wake-up, and the multi-threaded one adds a thread
+    pool hop per callback. Measured on the 2-core machine (4 subscriptions, 2.6k messages in
+    3 s): multi-threaded 2.9 s CPU, single-threaded 1.2 s; and one executor shared by the sim,
+    the teleop and a test probe starved the sim's command subscriptions for seconds.
     Executors must be shut down before ``rclpy.shutdown()``, or the process aborts at exit.
     """
 
-    def __init__(self, nodes: Sequence = (), *, context=None, num_threads: int = 4):
-        from rclpy.executors import MultiThreadedExecutor
-
-        self.executor = MultiThreadedExecutor(num_threads=num_threads, context=context)
-        for node in nodes:
-            self.executor.add_node(node)
-        self._thread = threading.Thread(target=self._spin, name="star-spin", daemon=True)
+    def __init__(self, nodes: Sequence = (), *, context=None):
+        self._context = context
+        self._spinners: list[tuple[object, threading.Thread]] = []
         self._stopping = threading.Event()
+        self._started = False
+        for node in nodes:
+            self.add(node)
 
     def add(self, node) -> None:
-        self.executor.add_node(node)
+        """Spin ``node`` too (from now, if already started)."""
+        from rclpy.executors import SingleThreadedExecutor
 
-    def _spin(self) -> None:
+        executor = SingleThreadedExecutor(context=self._context)
+        executor.add_node(node)
+        thread = threading.Thread(target=self._spin, args=(executor,), daemon=True,
+                                  name=f"star-spin-{node.get_name()}")
+        self._spinners.append((executor, thread))
+        if self._started:
+            thread.start()
+
+    def _spin(self, executor) -> None:
         from rclpy.executors import ExternalShutdownException
 
         while not self._stopping.is_set():
             try:
-                self.executor.spin_once(timeout_sec=0.05)
+                executor.spin_once(timeout_sec=0.05)
             except (ExternalShutdownException, KeyboardInterrupt):
                 break
 
     def start(self) -> "SpinThread":
-        self._thread.start()
+        self._started = True
+        for _, thread in self._spinners:
+            thread.start()
         return self
 
     def stop(self) -> None:
         self._stopping.set()
-        if self._thread.is_alive():
-            self._thread.join(timeout=5.0)
-        shutdown_executor(self.executor, timeout_sec=1.0)
+        for executor, thread in self._spinners:
+            if thread.is_alive():
+                thread.join(timeout=5.0)
+            shutdown_executor(executor, timeout_sec=1.0)
+        self._spinners.clear()
 
     def __enter__(self) -> "SpinThread":
         return self.start()
@@ -160,16 +178,15 @@ class SpinThread:
 
 
 def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
-              argv: Sequence[str] | None = None, *, num_threads: int = 4,
-              make_executor: Callable[[], object] | None = None) -> int:
+              argv: Sequence[str] | None = None) -> int:
     """Run a console-script node: ``--help`` prints usage; ROS arguments follow ``--ros-args``.
 
-    ``make_nodes`` is called after ``rclpy.init`` and returns the nodes to spin until Ctrl-C.
-    ``make_executor`` (called after ``rclpy.init``) replaces the default multi-threaded
-    executor, e.g. with a single-threaded one for high message rates.
+    ``make_nodes`` is called after ``rclpy.init`` and returns the nodes to spin until Ctrl-C,
+    in one single-threaded executor (see :class:`SpinThread` for why not a multi-threaded
+    one); the GIL switch interval is shortened for the nodes' own worker threads.
     """
     import rclpy
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
@@ -181,7 +198,8 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
     force_localhost_discovery()
     rclpy.init(args=["--ros-args", *ros_args[1:]] if ros_args else None)
     nodes = []
-    executor = make_executor() if make_executor else MultiThreadedExecutor(num_threads=num_threads)
+    short_gil_switch_interval()
+    executor = SingleThreadedExecutor()
     try:
         nodes = list(make_nodes())
         for node in nodes:

@@ -49,12 +49,11 @@ def collect(output: str | Path, *, task: str, episodes: int, seed: int = 0,
     shutil.rmtree(output, ignore_errors=True)
     report = {"task": task, "source": "scripted expert (star_sim_bridge.expert)", "episodes": []}
     with SimSession(task=task, seed=seed, render_size=render_size, realtime=realtime) as session:
-        expert = session.add(ExpertNode(context=session.context, parameter_overrides=[SIM_TIME]),
-                             own_executor=True)
+        expert = session.add(ExpertNode(context=session.context, parameter_overrides=[SIM_TIME]))
         session.add(RecorderNode(context=session.context, parameter_overrides=[
             SIM_TIME, Parameter("output_dir", value=str(output / "episodes")),
             Parameter("task", value=task), Parameter("operator", value="scripted_expert"),
-            Parameter("min_free_space_mb", value=100.0)]), own_executor=True)
+            Parameter("min_free_space_mb", value=100.0)]))
         trigger = contract.service_class(SERVICES["recorder/start"].srv_type)
         clients = {key: session.probe.create_client(trigger, SERVICES[key].name)
                    for key in ("recorder/start", "recorder/stop", "recorder/discard")}

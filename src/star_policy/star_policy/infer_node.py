@@ -21,7 +21,6 @@ import time
 
 import rclpy.clock
 import torch
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
@@ -34,7 +33,7 @@ from star_msgs_py.image_codec import decode_image
 from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
 from star_msgs_py.pose_codec import decode_pose, encode_pose
 from star_msgs_py.qos import qos_for, subscriber_qos
-from star_msgs_py.runtime import node_main, short_gil_switch_interval, topic_parameter
+from star_msgs_py.runtime import node_main, topic_parameter
 from star_msgs_py.stamps import stamp_to_ns
 from star_msgs_py.tactile_codec import decode_tactile
 from star_msgs_py.vectors import EE_SLICES, HAND_SLICES
@@ -209,9 +208,7 @@ class PolicyNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    short_gil_switch_interval()    # the model thread next to the executor thread
-    return node_main("star_policy infer", DESCRIPTION, lambda: [PolicyNode()], argv,
-                     make_executor=SingleThreadedExecutor)
+    return node_main("star_policy infer", DESCRIPTION, lambda: [PolicyNode()], argv)
 
 
 if __name__ == "__main__":

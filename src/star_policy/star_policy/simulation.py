@@ -21,7 +21,7 @@ from star_msgs_py import contract
 from star_msgs_py.contract import SERVICES, SIM_NODE_NAME
 from star_msgs_py.episode_codec import EpisodeStatus, decode_episode_status
 from star_msgs_py.qos import subscriber_qos
-from star_msgs_py.runtime import SpinThread, short_gil_switch_interval, shutdown_executor
+from star_msgs_py.runtime import SpinThread, short_gil_switch_interval
 
 SIM_TIME = Parameter("use_sim_time", value=True)
 
@@ -50,9 +50,8 @@ class SimSession:
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.nodes: list[Node] = []
-        self._own: list[_OwnExecutor] = []
         self.sim = None
-        self._spin = SpinThread(context=self.context, num_threads=4).start()
+        self._spin = SpinThread(context=self.context).start()
         self.probe = self.add(Node("star_session", context=self.context,
                                    parameter_overrides=[SIM_TIME]))
         self._status: EpisodeStatus | None = None
@@ -72,17 +71,10 @@ class SimSession:
                 Parameter("render_width", value=render_size),
                 Parameter("render_height", value=render_size)]))
 
-    def add(self, node: Node, *, own_executor: bool = False) -> Node:
-        """Spin ``node`` (created with ``context=session.context``) in the session's executor,
-        or with ``own_executor`` in a single-threaded executor of its own (a node taking many
-        messages, e.g. the recorder: a shared executor takes one message per subscription per
-        round and lets a 100 Hz topic fall behind)."""
+    def add(self, node: Node) -> Node:
+        """Spin ``node`` (created with ``context=session.context``), in an executor of its own."""
         self.nodes.append(node)
-        if own_executor:
-            spinner = _OwnExecutor(node, self.context)
-            self._own.append(spinner)
-        else:
-            self._spin.add(node)
+        self._spin.add(node)
         return node
 
     # -- episodes -------------------------------------------------------------------------------
@@ -134,8 +126,6 @@ class SimSession:
             self.sim.runner.stop()
             time.sleep(0.3)               # let callbacks queued by the loop finish
         self._spin.stop()
-        for spinner in self._own:
-            spinner.stop()
         for node in reversed(self.nodes):
             node.destroy_node()
         self.context.try_shutdown()
@@ -145,31 +135,3 @@ class SimSession:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-class _OwnExecutor:
-    """A single-threaded executor spinning one node in a thread of its own."""
-
-    def __init__(self, node: Node, context) -> None:
-        from rclpy.executors import SingleThreadedExecutor
-
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(node)
-        self._stopping = threading.Event()
-        self._thread = threading.Thread(target=self._spin, name=f"spin-{node.get_name()}",
-                                        daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        from rclpy.executors import ExternalShutdownException
-
-        while not self._stopping.is_set():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except ExternalShutdownException:
-                break
-
-    def stop(self) -> None:
-        self._stopping.set()
-        self._thread.join(timeout=5.0)
-        shutdown_executor(self.executor)

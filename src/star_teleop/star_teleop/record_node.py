@@ -10,7 +10,6 @@ from __future__ import annotations
 import time
 
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
@@ -191,10 +190,7 @@ class RecorderNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    # Single-threaded: at full sensor load (~800 messages/s) the multi-threaded executor's
-    # per-callback thread hand-off alone saturates a core; the callbacks here are tiny.
-    return node_main("star_teleop record", DESCRIPTION, lambda: [RecorderNode()], argv,
-                     make_executor=SingleThreadedExecutor)
+    return node_main("star_teleop record", DESCRIPTION, lambda: [RecorderNode()], argv)
 
 
 if __name__ == "__main__":

@@ -41,8 +41,7 @@ def evaluate(checkpoint: str | None, *, task: str, seeds: Sequence[int], seconds
             params = [SIM_TIME, Parameter("checkpoint", value=str(checkpoint)),
                       Parameter("enabled", value=False)]
             params += [Parameter(k, value=v) for k, v in (policy_parameters or {}).items()]
-            policy = session.add(PolicyNode(context=session.context, parameter_overrides=params),
-                                 own_executor=True)      # as its main runs it
+            policy = session.add(PolicyNode(context=session.context, parameter_overrides=params))
         results = TrialRunner(session).run(task, seeds, seconds, log)
         report = summarize(results)
         if policy is not None:
