@@ -47,29 +47,39 @@ def start_policy(ros, checkpoint, **params):
 
 
 class Traffic:
-    """Synthetic observation streams (wall-clock stamps) published in background threads; the
-    cameras can be stopped on their own."""
+    """Synthetic observation streams (wall-clock stamps) published in background threads until
+    stopped; the cameras can be stopped on their own."""
 
-    def __init__(self, ros, seconds: float):
+    def __init__(self, ros):
         robot = SyntheticRobot(seed=0, image_scale=0.25)
         cameras = [k for k in OBSERVATIONS if k.endswith("/image")]
         self.cameras = ContractTrafficPublisher(ros.probe, cameras, robot)
         self.rest = ContractTrafficPublisher(ros.probe, [k for k in OBSERVATIONS
                                                          if k not in cameras], robot)
-        self.seconds = seconds
+        self.stop_cameras, self.stop_rest = threading.Event(), threading.Event()
         self.threads = []
 
-    def start(self, camera_seconds: float | None = None):
-        for pub, seconds in ((self.cameras, camera_seconds or self.seconds), (self.rest, self.seconds)):
+    def start(self):
+        for pub, stop in ((self.cameras, self.stop_cameras), (self.rest, self.stop_rest)):
             pub.wait_for_subscribers(30.0)
-            thread = threading.Thread(target=pub.run, args=(seconds,), daemon=True)
+            thread = threading.Thread(target=pub.run, kwargs={"stop": stop}, daemon=True)
             thread.start()
             self.threads.append(thread)
         return self
 
-    def join(self):
+    def stop(self):
+        self.stop_cameras.set()
+        self.stop_rest.set()
         for thread in self.threads:
             thread.join()
+
+
+@pytest.fixture
+def traffic(ros):
+    """The observation streams, stopped at teardown whatever the test did."""
+    streams = Traffic(ros)
+    yield streams
+    streams.stop()
 
 
 def test_commands_at_its_rate_in_sim_time_against_the_sim(ros, checkpoints):
@@ -100,48 +110,51 @@ def test_commands_at_its_rate_in_sim_time_against_the_sim(ros, checkpoints):
     assert policy.controller.counts["chunks"] >= 2 and policy.worker.inference_s
 
 
-def test_holds_on_stale_cameras_and_rejects_bad_messages(ros, checkpoints):
+def test_holds_on_stale_cameras_and_rejects_bad_messages(ros, checkpoints, traffic):
     log = ros.subscribe("/rosout", Log, 100)
     ee = inbox(ros, "left_arm/ee_command")
     policy = start_policy(ros, checkpoints["small"], **{    # only the cameras can go stale here
         "max_age_s.cameras": 0.15, "max_age_s.joint_states": 1.0, "max_age_s.ee_pose": 1.0,
         "max_age_s.tactile": 1.0})
-    traffic = Traffic(ros, seconds=4.0).start(camera_seconds=2.0)
-    ee.wait_for(20, timeout=30.0)
+    traffic.start()
+    ee.wait_for(20, timeout=60.0)
+    traffic.stop_cameras.set()
     bad = JointState(name=[n for s in SIDES for n in hand_joint_names(s)],
                      position=[float("nan")] * 20)
     pub = ros.publisher(TOPICS["joint_states"].name, JointState, qos_for(TOPICS["joint_states"]))
     ros.wait_until(lambda: policy.rejected.get("joint_states", 0) >= 1 or pub.publish(bad),
                    timeout=10.0, what="the NaN joint state to be rejected")
-    traffic.join()
     ros.wait_until(lambda: warnings_about(log, "camera/image: "), timeout=10.0,
                    what="a stale-camera warning")
+    held = policy.controller.counts["held_ticks"]
+    ros.wait_until(lambda: policy.controller.counts["held_ticks"] > held + 10, timeout=10.0,
+                   what="ticks held for the stale cameras")
     stale = [w for w in warnings_about(log, "stale or missing observation") if "ms old" in w]
+    traffic.stop()
     assert stale and all("camera/image" in w for w in stale)
     assert warnings_about(log, "joint_states message rejected")
-    assert policy.controller.counts["held_ticks"] > 10
     held = [decode_pose(m) for m in ee.messages[-10:]]
     assert all(np.array_equal(h, held[0]) for h in held)        # the last command, repeated
 
 
-def test_nan_model_output_is_refused_and_nothing_is_commanded(ros, checkpoints):
+def test_nan_model_output_is_refused_and_nothing_is_commanded(ros, checkpoints, traffic):
     log = ros.subscribe("/rosout", Log, 100)
     ee = inbox(ros, "left_arm/ee_command")
     policy = start_policy(ros, checkpoints["nan"])
-    traffic = Traffic(ros, seconds=2.0).start()
+    traffic.start()
     ros.wait_until(lambda: policy.controller.counts["refused_chunks"] >= 3, timeout=60.0,
                    what="three refused chunks")
-    traffic.join()
+    traffic.stop()
     assert len(ee) == 0
     assert any("NaN" in w for w in warnings_about(log, "refused, holding the last command"))
 
 
-def test_step_limit_bounds_every_command_and_enabled_switches(ros, checkpoints):
+def test_step_limit_bounds_every_command_and_enabled_switches(ros, checkpoints, traffic):
     ee = inbox(ros, "left_arm/ee_command")
     hand = inbox(ros, "left_hand/joint_command")
     policy = start_policy(ros, checkpoints["large"], **{"limits.max_ee_step_m": 0.002,
                                                        "limits.max_joint_step_rad": 0.01})
-    traffic = Traffic(ros, seconds=4.0).start()
+    traffic.start()
     ee.wait_for(40, timeout=60.0)
     hand.wait_for(40, timeout=10.0)
     policy.set_parameters([Parameter("enabled", value=False)])
@@ -150,7 +163,7 @@ def test_step_limit_bounds_every_command_and_enabled_switches(ros, checkpoints):
     assert len(ee) <= count + 1                                  # disabled: nothing more
     policy.set_parameters([Parameter("enabled", value=True)])
     ee.wait_for(count + 10, timeout=30.0)                        # afresh from new observations
-    traffic.join()
+    traffic.stop()
     positions = np.array([decode_pose(m)[:3] for m in ee.messages[:count]])
     # float32 commands: the synthetic poses sit ~500 m out, where float32 resolves ~3e-5 m
     assert np.linalg.norm(np.diff(positions, axis=0), axis=1).max() <= 0.002 + 1e-4

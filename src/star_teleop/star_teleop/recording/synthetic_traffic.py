@@ -8,6 +8,7 @@ the stamp; nothing here is meant to look like a robot.
 """
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
@@ -150,16 +151,18 @@ class ContractTrafficPublisher:
                 raise TimeoutError("no subscriber on some stream within the timeout")
             time.sleep(0.05)
 
-    def run(self, duration_s: float) -> None:
+    def run(self, duration_s: float = float("inf"), stop: threading.Event | None = None) -> None:
+        """Publish for ``duration_s`` seconds, or until ``stop`` is set."""
         start = time.monotonic()
         due = [start] * len(self.streams)
-        while True:
+        stop = stop or threading.Event()
+        while not stop.is_set():
             k = min(range(len(due)), key=due.__getitem__)
             if due[k] - start >= duration_s:
                 return
             wait = due[k] - time.monotonic()
-            if wait > 0:
-                time.sleep(wait)
+            if wait > 0 and stop.wait(wait):
+                return
             key, pub, msg, period = self.streams[k]
             if hasattr(msg, "header"):
                 msg.header.stamp = ns_to_stamp(time.time_ns())
