@@ -119,11 +119,10 @@ class SpinThread:
     """Spin nodes in the background, each in a single-threaded executor and thread of its own,
     as if each had its own process; ``stop()`` (or leaving the ``with``) joins them.
 
-    Why not one multi-threaded executor for all: rclpy's Python executors rebuild their wait
-    set over every entity they hold on each wake-up, and the multi-threaded one adds a thread
-    pool hop per callback. Measured on the 2-core machine (4 subscriptions, 2.6k messages in
-    3 s): multi-threaded 2.9 s CPU, single-threaded 1.2 s; and one executor shared by the sim,
-    the teleop and a test probe starved the sim's command subscriptions for seconds.
+    Why not one multi-threaded executor for all: rclpy's multi-threaded executor adds a thread
+    pool hop and GIL hand-offs per callback; ``bench/executors.py`` measured 6.6-28x the CPU per
+    message of a single-threaded one and lost a third of 1000 msgs/s, and one executor shared
+    by the sim, the teleop and a test probe starved the sim's command subscriptions for seconds.
     Executors must be shut down before ``rclpy.shutdown()``, or the process aborts at exit.
     """
 
