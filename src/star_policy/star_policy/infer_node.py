@@ -33,7 +33,7 @@ from star_msgs_py.image_codec import decode_image
 from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
 from star_msgs_py.pose_codec import decode_pose, encode_pose
 from star_msgs_py.qos import qos_for, subscriber_qos
-from star_msgs_py.runtime import node_main, topic_parameter
+from star_msgs_py.runtime import contract_publisher, node_main, topic_parameter
 from star_msgs_py.stamps import stamp_to_ns
 from star_msgs_py.tactile_codec import decode_tactile
 from star_msgs_py.vectors import EE_SLICES, HAND_SLICES
@@ -83,12 +83,8 @@ class PolicyNode(Node):
         self._hand_names = {side: hand_joint_names(side) for side in SIDES}
         for key in keys:
             self._subscribe(key)
-        self._pub = {}
-        for side in SIDES:
-            for key in (f"{side}_arm/ee_command", f"{side}_hand/joint_command"):
-                spec = contract.topic(key)
-                self._pub[key] = self.create_publisher(contract.message_class(spec.msg_type),
-                                                       topic_parameter(self, key), qos_for(spec))
+        self._pub = {key: contract_publisher(self, key) for side in SIDES
+                     for key in (f"{side}_arm/ee_command", f"{side}_hand/joint_command")}
         if not self.declare_parameter("enabled", True).value:
             self.controller.reset(0, enabled=False)
         self.add_on_set_parameters_callback(self._on_parameters)

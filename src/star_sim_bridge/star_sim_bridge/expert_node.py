@@ -21,8 +21,8 @@ from star_msgs_py.episode_codec import EpisodeStatus, decode_episode_status
 from star_msgs_py.errors import ContractError
 from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
 from star_msgs_py.pose_codec import decode_pose, encode_pose
-from star_msgs_py.qos import qos_for, subscriber_qos
-from star_msgs_py.runtime import node_main, topic_parameter
+from star_msgs_py.qos import subscriber_qos
+from star_msgs_py.runtime import contract_publisher, node_main, topic_parameter
 from star_msgs_py.stamps import stamp_to_ns
 from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, RobotVector, pack
 
@@ -40,12 +40,8 @@ class ExpertNode(Node):
         self.config = load_expert_config(self.declare_parameter("config_file", "").value or None)
         rate = float(self.declare_parameter("rate_hz", contract.CONTROL_RATE_HZ).value)
         self.hold_s = float(self.declare_parameter("hold_s", 1.0).value)
-        self._pub = {}
-        for side in SIDES:
-            for key in (f"{side}_arm/ee_command", f"{side}_hand/joint_command"):
-                spec = contract.topic(key)
-                self._pub[key] = self.create_publisher(contract.message_class(spec.msg_type),
-                                                       topic_parameter(self, key), qos_for(spec))
+        self._pub = {key: contract_publisher(self, key) for side in SIDES
+                     for key in (f"{side}_arm/ee_command", f"{side}_hand/joint_command")}
         self._latest: dict[str, tuple[int, object]] = {}
         for key in ("joint_states", *(f"{s}_arm/ee_pose" for s in SIDES)):
             spec = contract.topic(key)

@@ -27,7 +27,7 @@ from star_msgs_py.image_codec import camera_info, encode_image
 from star_msgs_py.joint_codec import decode_named_positions, encode_joint_state
 from star_msgs_py.pose_codec import decode_pose, decode_twist, encode_pose
 from star_msgs_py.qos import qos_for
-from star_msgs_py.runtime import node_main, service_parameter, topic_parameter
+from star_msgs_py.runtime import contract_publisher, node_main, service_parameter, topic_parameter
 from star_msgs_py.stamps import ns_to_stamp
 from star_msgs_py.tactile_codec import encode_tactile
 
@@ -56,13 +56,10 @@ class SimNode(Node):
         config = SimConfig.load(path, task=task, seed=seed, realtime=realtime,
                                 tactile_noise=noise,
                                 render={"width": width or None, "height": height or None})
-        self._pub = {}
-        for key in ("clock", "joint_states", "instruction", "episode/status",
-                    *(f"{s}_arm/ee_pose" for s in SIDES), *(f"{s}_hand/tactile" for s in SIDES),
-                    *(f"{c}/image" for c in CAMERAS), *(f"{c}/info" for c in CAMERAS)):
-            spec = contract.topic(key)
-            self._pub[key] = self.create_publisher(contract.message_class(spec.msg_type),
-                                                   self._topic_name(key), qos_for(spec))
+        self._pub = {key: contract_publisher(self, key) for key in (
+            "clock", "joint_states", "instruction", "episode/status",
+            *(f"{s}_arm/ee_pose" for s in SIDES), *(f"{s}_hand/tactile" for s in SIDES),
+            *(f"{c}/image" for c in CAMERAS), *(f"{c}/info" for c in CAMERAS))}
         for side in SIDES:
             self._subscribe(f"{side}_arm/ee_command", lambda msg, s=side: self._on_ee_command(s, msg))
             self._subscribe(f"{side}_hand/joint_command",

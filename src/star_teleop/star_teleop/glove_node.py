@@ -23,8 +23,8 @@ from sensor_msgs.msg import Joy, JointState
 from star_msgs_py.contract import BASE_FRAME, SERVICES, SIDES, hand_joint_names, service_class, topic
 from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
 from star_msgs_py.pose_codec import decode_pose, encode_pose
-from star_msgs_py.qos import qos_for, subscriber_qos
-from star_msgs_py.runtime import node_main, service_parameter, topic_parameter
+from star_msgs_py.qos import subscriber_qos
+from star_msgs_py.runtime import contract_publisher, node_main, service_parameter, topic_parameter
 from star_msgs_py.stamps import stamp_to_ns
 
 from .arm_teleop import ArmClutch
@@ -101,10 +101,8 @@ class _Side:
         self.hand_command: np.ndarray | None = None
         self.frames = _LatestFrame()
         self.ee_pose_topic = node.topic_name(f"{side}_arm/ee_pose")
-        self.hand_pub = node.create_publisher(JointState, node.topic_name(f"{side}_hand/joint_command"),
-                                              qos_for(topic(f"{side}_hand/joint_command")))
-        self.arm_pub = node.create_publisher(PoseStamped, node.topic_name(f"{side}_arm/ee_command"),
-                                             qos_for(topic(f"{side}_arm/ee_command")))
+        self.hand_pub = contract_publisher(node, f"{side}_hand/joint_command")
+        self.arm_pub = contract_publisher(node, f"{side}_arm/ee_command")
         self.worker = threading.Thread(target=node._work, args=(self,), daemon=True,
                                        name=f"star-retarget-{side}")
 

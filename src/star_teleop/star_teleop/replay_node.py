@@ -17,11 +17,10 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Joy
 
-from star_msgs_py.contract import SIDES, message_class, topic
+from star_msgs_py.contract import SIDES, message_class
 from star_msgs_py.joint_codec import encode_joint_state
 from star_msgs_py.pose_codec import encode_pose
-from star_msgs_py.qos import qos_for
-from star_msgs_py.runtime import node_main, topic_parameter
+from star_msgs_py.runtime import contract_publisher, node_main
 
 from .glove.model import GloveKinematics
 from .motions import teleop_session
@@ -93,10 +92,8 @@ class ReplayNode(Node):
             self._refuse(f"motion must be 'session', got {motion!r}")
         if self.speed <= 0:
             self._refuse(f"speed must be > 0, got {self.speed}")
-        topics = {key: topic_parameter(self, key) for key in STREAMS}
-        self.publishers_by_stream = {
-            key: self.create_publisher(message_class(topic(key).msg_type), name, qos_for(topic(key)))
-            for key, name in topics.items()}
+        self.publishers_by_stream = {key: contract_publisher(self, key) for key in STREAMS}
+        topics = {key: pub.topic_name for key, pub in self.publishers_by_stream.items()}
         if mcap_path:
             self._source = lambda: mcap_samples(mcap_path, topics)
         else:
