@@ -10,7 +10,7 @@ from rclpy.serialization import serialize_message
 from star_msgs_py.contract import TOPICS
 from star_teleop.dataset.streams import STREAMS
 from star_teleop.recording.episode_metadata import (EPISODE_RECORD, OUTCOME_SUCCESS,
-                                                    EpisodeInfo, episode_record)
+                                                    TOPICS_RECORD, EpisodeInfo, episode_record)
 from star_teleop.recording.episode_writer import EpisodeWriter, RecordedTopic, bag_file_name
 from star_teleop.recording.message_definitions import message_definition
 from star_teleop.recording.synthetic_traffic import NS, SyntheticRobot, stream_rate_hz
@@ -28,14 +28,20 @@ def stream_stamps(key: str, duration_s: float, *, start_ns: int = START_NS,
 
 def write_episode(directory: Path, robot: SyntheticRobot, stamps: Mapping[str, Sequence[int]],
                   *, latency_ns: int = 2_000_000, name: str = "synthetic",
-                  replace: Mapping[tuple[str, int], object] | None = None) -> Path:
+                  replace: Mapping[tuple[str, int], object] | None = None,
+                  renamed: Mapping[str, str] | None = None,
+                  topics_record: Mapping[str, str] | None = None) -> Path:
     """An episode directory with ``<name>_0.mcap`` holding ``robot``'s messages at ``stamps``
-    (``replace[(key, stamp)]``, when given, is written instead of the robot's message)."""
-    replace = replace or {}
+    (``replace[(key, stamp)]``, when given, is written instead of the robot's message; stream
+    ``key`` goes to topic ``renamed[key]`` instead of its contract name; ``topics_record`` is
+    written as the recorder's ``star_topics`` record)."""
+    replace, renamed = replace or {}, renamed or {}
     directory = Path(directory) / name
     directory.mkdir(parents=True)
     writer = EpisodeWriter(directory / bag_file_name(name), compression="lz4", chunk_crc=True)
-    channels = {key: writer.add_channel(RecordedTopic(TOPICS[key].name,
+    if topics_record is not None:
+        writer.add_metadata(TOPICS_RECORD, dict(topics_record))
+    channels = {key: writer.add_channel(RecordedTopic(renamed.get(key, TOPICS[key].name),
                                                       message_definition(TOPICS[key].msg_type)), [])
                 for key in stamps}
     events = sorted((t, key) for key, ts in stamps.items() for t in ts)

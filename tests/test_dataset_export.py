@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from synthetic_episodes import START_NS, full_episode_stamps, write_episode
-from star_msgs_py.contract import ACTION_HORIZON, SIDES
+from star_msgs_py.contract import ACTION_HORIZON, SIDES, TOPICS
 from star_msgs_py.taxels import default_layout
 from star_msgs_py.vectors import to_relative
 from star_teleop.dataset import layout
@@ -168,6 +168,34 @@ def test_an_episode_without_instruction_fails_loudly(tmp_path, robot, settings):
     mcap = write_episode(tmp_path, robot, stamps)
     with pytest.raises(ExportError, match=r"no samples at all on \['instruction'\]"):
         export_episode(mcap, tmp_path / "dataset", settings, progress=False)
+
+
+HEAD, LEFT_WRIST = "head_camera/image", "left_wrist_camera/image"
+
+
+def test_remapped_topics_export_from_the_recorders_topic_record(tmp_path, robot, settings):
+    stamps = full_episode_stamps(1.0)
+    mcap = write_episode(tmp_path, robot, stamps, renamed={HEAD: "/robot/head/image_raw"},
+                         topics_record={HEAD: "/robot/head/image_raw"})
+    result = export_episode(mcap, tmp_path / "dataset", settings, progress=False)
+    assert result.frames >= 29
+
+
+def test_a_stream_under_an_unknown_name_fails_naming_it_until_given(tmp_path, robot, settings):
+    stamps = full_episode_stamps(1.0)
+    mcap = write_episode(tmp_path, robot, stamps, renamed={HEAD: "/robot/head/image_raw"})
+    with pytest.raises(ExportError, match=r"no samples at all on \['head_camera/image'\].*"
+                                          r"/robot/head/image_raw.*--topic KEY=NAME"):
+        export_episode(mcap, tmp_path / "dataset", settings, progress=False)
+    result = export_episode(mcap, tmp_path / "dataset", settings, progress=False,
+                            topics={HEAD: "/robot/head/image_raw"})
+    assert result.frames >= 29
+    with pytest.raises(ExportError, match=r"unknown stream keys \['head_cam'\]"):
+        export_episode(mcap, tmp_path / "dataset", settings, progress=False, overwrite=True,
+                       topics={"head_cam": "/x"})
+    with pytest.raises(ExportError, match=r"would all be read from one topic"):
+        export_episode(mcap, tmp_path / "dataset", settings, progress=False, overwrite=True,
+                       topics={HEAD: TOPICS[LEFT_WRIST].name})
 
 
 def test_norm_stats_cover_state_action_and_relative_chunks(exported):

@@ -17,8 +17,8 @@ from star_msgs_py.contract import TOPICS, message_class
 from star_msgs_py.qos import qos_for
 from star_msgs_py.stamps import stamp_to_ns
 from star_teleop.record_node import RecorderNode
-from star_teleop.recording.episode_metadata import (EPISODE_RECORD, STATS_RECORD, last_record,
-                                                    parse_stats_record)
+from star_teleop.recording.episode_metadata import (EPISODE_RECORD, STATS_RECORD, TOPICS_RECORD,
+                                                    last_record, parse_stats_record)
 from star_teleop.recording.message_definitions import message_definition
 from star_teleop.recording.settings import RecorderSettings
 
@@ -102,6 +102,7 @@ def check_rosbag2_fields(path, ros):
     stats = parse_stats_record(last_record(metadata, STATS_RECORD))
     assert all(c.dropped == 0 and c.written == c.received == counts.get(t, 0)
                for t, c in stats.items()), stats
+    assert last_record(metadata, TOPICS_RECORD) == {k: TOPICS[k].name for k in RECORDED}
 
 
 def check_messages_match_what_was_published(path, traffic):
@@ -140,6 +141,17 @@ def check_rosbags_reads_the_directory(path):
         assert count == summary.statistics.message_count
         assert {c.digest for c in reader.connections} == \
             {message_definition(TOPICS[k].msg_type).type_hash for k in RECORDED}
+
+
+def test_the_file_names_the_topic_each_stream_was_recorded_under(ros, tmp_path):
+    ros.add(RecorderNode(context=ros.context, parameter_overrides=recorder_parameters(
+        tmp_path, **{"topics.head_camera.image": "/robot/head/image_raw"})))
+    start = call_trigger(ros, "recorder/start")
+    assert start.success, start.message
+    assert call_trigger(ros, "recorder/stop").success
+    topics = last_record(read_mcap(Path(start.message))[2], TOPICS_RECORD)
+    assert topics["head_camera/image"] == "/robot/head/image_raw"      # so star-export finds it
+    assert topics["joint_states"] == TOPICS["joint_states"].name
 
 
 def test_services_refuse_clearly_and_discard_deletes_the_episode(ros, tmp_path):

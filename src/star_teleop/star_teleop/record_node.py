@@ -73,7 +73,7 @@ class RecorderNode(Node):
                 callback_group=sub_group)
             self._subscriptions_by_index.append(sub)
             topics.append(RecordedTopic(sub.topic_name, message_definition(spec.msg_type),
-                                        latched=spec.qos == "latched"))
+                                        latched=spec.qos == "latched", key=key))
         self._instruction_index = next(
             (i for i, key in enumerate(self.settings.topics) if key == "instruction"), None)
         self.recorder = EpisodeRecorder(topics, self.settings, on_episode_end=self._episode_failed)

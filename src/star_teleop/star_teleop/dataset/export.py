@@ -13,7 +13,7 @@ import json
 import os
 import sys
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,7 +26,7 @@ from star_msgs_py.contract import CONTROL_RATE_HZ, SIDES, TAXELS_PER_HAND, topic
 from star_msgs_py.taxels import default_layout
 from star_msgs_py.vectors import HAND_DOF, RobotVector, dim_names, pack
 
-from ..recording.episode_metadata import EPISODE_RECORD, last_record
+from ..recording.episode_metadata import EPISODE_RECORD, TOPICS_RECORD, last_record
 from ..recording.recover import episode_files, is_finished
 from . import layout
 from . import streams as st
@@ -147,10 +147,30 @@ def _read_stamps(reader, names: dict[str, str]) -> dict[str, np.ndarray]:
     return {key: np.asarray(values, dtype=np.int64) for key, values in stamps.items()}
 
 
+def stream_topics(recorded: Mapping[str, str], overrides: Mapping[str, str] | None = None
+                  ) -> dict[str, str]:
+    """Topic name -> stream key of every exported stream: the contract's name, unless
+    ``recorded`` (a file's ``star_topics`` record: the recorder's remapping) or ``overrides``
+    (key -> name, for bags recorded by other tools) say otherwise."""
+    unknown = sorted(set(overrides or {}) - set(st.STREAMS))
+    if unknown:
+        raise ExportError(f"unknown stream keys {unknown}; the exported streams are "
+                          f"{list(st.STREAMS)}")
+    chosen = {key: (overrides or {}).get(key) or recorded.get(key) or topic(key).name
+              for key in st.STREAMS}
+    shared = sorted(key for key, name in chosen.items() if list(chosen.values()).count(name) > 1)
+    if shared:
+        raise ExportError(f"streams {shared} would all be read from one topic")
+    return {name: key for key, name in chosen.items()}
+
+
 def export_episode(mcap_path: str | Path, dataset_dir: str | Path,
                    settings: ExportSettings | None = None, *, progress: bool = True,
-                   overwrite: bool = False) -> EpisodeExport:
-    """Export one recorded episode into ``dataset_dir/episodes/<name>.h5``."""
+                   overwrite: bool = False, topics: Mapping[str, str] | None = None
+                   ) -> EpisodeExport:
+    """Export one recorded episode into ``dataset_dir/episodes/<name>.h5``; ``topics`` maps
+    stream keys to the topic names they were recorded under, where neither the contract nor
+    the file's ``star_topics`` record names them."""
     mcap_path = Path(mcap_path)
     settings = settings or ExportSettings.from_file()
     name = mcap_path.stem[:-2] if mcap_path.stem.endswith("_0") else mcap_path.stem
@@ -160,11 +180,11 @@ def export_episode(mcap_path: str | Path, dataset_dir: str | Path,
     if not is_finished(mcap_path):
         raise ExportError(f"{mcap_path} is unfinished (recorder crash?): run "
                           f"`star-recover {mcap_path.parent}` first")
-    names = {topic(key).name: key for key in st.STREAMS}
     with open(mcap_path, "rb") as handle:
         reader = make_reader(handle)
-        episode = last_record(((m.name, m.metadata) for m in reader.iter_metadata()),
-                              EPISODE_RECORD) or {}
+        metadata = [(m.name, m.metadata) for m in reader.iter_metadata()]
+        episode = last_record(metadata, EPISODE_RECORD) or {}
+        names = stream_topics(last_record(metadata, TOPICS_RECORD) or {}, topics)
         stamps = _read_stamps(reader, names)
         streams = {key: Stream(key, values, settings.max_age_s[key] * 1e9,
                                bounds_range=key not in st.LATCHED_STREAMS)
@@ -172,7 +192,13 @@ def export_episode(mcap_path: str | Path, dataset_dir: str | Path,
         try:
             ticks, chosen = align(streams, CONTROL_RATE_HZ)
         except GapError as exc:
-            raise ExportError(f"{mcap_path}: {exc}") from exc
+            silent = {key: name for name, key in names.items() if not len(stamps[key])}
+            hint = ""
+            if silent:
+                recorded = sorted(c.topic for c in reader.get_summary().channels.values())
+                hint = (f"; read {silent}, the file has {recorded} (a stream recorded under "
+                        "another name: --topic KEY=NAME)")
+            raise ExportError(f"{mcap_path}: {exc}{hint}") from exc
         wanted = {key: _frames_by_sample(indices) for key, indices in chosen.items()}
         target.parent.mkdir(parents=True, exist_ok=True)
         partial = target.with_name(target.name + ".partial")
@@ -255,7 +281,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--keep-going", action="store_true",
                         help="export the other episodes when one fails (still exits 1)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.add_argument("--topic", action="append", default=[], metavar="KEY=NAME",
+                        help="the topic a stream was recorded under, e.g. "
+                             "head_camera/image=/camera/head/image_raw (repeatable; episodes "
+                             "from star-record name their remappings themselves)")
     args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    malformed = [item for item in args.topic if "=" not in item]
+    if malformed:
+        parser.error(f"--topic takes KEY=NAME, got {malformed}")
+    topics = dict(item.split("=", 1) for item in args.topic)
+    try:
+        stream_topics({}, topics)
+    except ExportError as exc:
+        parser.error(f"--topic: {exc}")
     settings = ExportSettings.from_file(args.config)
     files = [f for target in args.episodes for f in _find_episode_files(target)]
     if not files:
@@ -266,7 +304,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                      file=sys.stderr):
         try:
             print(export_episode(path, args.output, settings, progress=not args.no_progress,
-                                 overwrite=args.overwrite).summary())
+                                 overwrite=args.overwrite, topics=topics).summary())
         except (ExportError, OSError) as exc:
             failures.append(path)
             print(f"EXPORT FAILED: {exc}", file=sys.stderr)

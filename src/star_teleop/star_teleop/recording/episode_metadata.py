@@ -4,6 +4,8 @@
   open, then ``success`` / ``failed`` / ``recovered``), why it ended, start and stop times.
 * ``star_recorder``: per topic, a JSON object of counters (received, written, dropped in the
   recorder's queue, dropped by a write error, DDS sequence gaps).
+* ``star_topics``: contract key -> the topic name it was recorded under (written at episode
+  start), so an episode recorded with remapped topics still exports.
 
 A file may hold a record name more than once (the first written at episode start, so a crash
 keeps it); the last one is authoritative, as for rosbag2's own ``rosbag2`` record.
@@ -16,6 +18,7 @@ from dataclasses import asdict, dataclass
 
 EPISODE_RECORD = "star_episode"
 STATS_RECORD = "star_recorder"
+TOPICS_RECORD = "star_topics"
 
 OUTCOME_RECORDING = "recording"
 OUTCOME_SUCCESS = "success"

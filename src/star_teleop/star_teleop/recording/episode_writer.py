@@ -24,11 +24,13 @@ COMPRESSION_TYPES = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4,
 
 @dataclass(frozen=True)
 class RecordedTopic:
-    """A topic the recorder writes: resolved name, type definition, and whether it is latched."""
+    """A topic the recorder writes: resolved name, type definition, whether it is latched, and
+    the contract key it carries ("" for none)."""
 
     name: str
     definition: MessageDefinition
     latched: bool = False
+    key: str = ""
 
 
 def bag_file_name(episode_name: str) -> str:

@@ -21,8 +21,8 @@ from pathlib import Path
 
 from . import rosbag2_format as rb
 from .episode_metadata import (EPISODE_RECORD, OUTCOME_FAILED, OUTCOME_RECORDING,
-                               OUTCOME_SUCCESS, STATS_RECORD, EpisodeInfo, TopicCounters,
-                               episode_record, stats_record)
+                               OUTCOME_SUCCESS, STATS_RECORD, TOPICS_RECORD, EpisodeInfo,
+                               TopicCounters, episode_record, stats_record)
 from .episode_writer import (EpisodeWriter, RecordedTopic, bag_file_name, fsync_directory,
                              write_bag_metadata_file)
 from .recover import seal
@@ -199,6 +199,7 @@ class EpisodeRecorder:
                                        chunk_crc=self.settings.chunk_crc)
                 writer.add_metadata(EPISODE_RECORD, episode_record(name, info, OUTCOME_RECORDING,
                                                                    start_ns=now_ns))
+                writer.add_metadata(TOPICS_RECORD, {t.key: t.name for t in self.topics if t.key})
                 writer.add_rosbag2_metadata()
                 writer.flush()
                 fsync_directory(out)
