@@ -16,7 +16,8 @@ from rosbags.highlevel import AnyReader
 from recorder_helpers import TrafficPublisher, call_trigger
 from synthetic_episodes import full_episode_stamps, write_episode
 from star_teleop.dataset.export import ExportError, export_episode
-from star_teleop.recording.episode_metadata import EPISODE_RECORD, STATS_RECORD, last_record
+from star_teleop.recording.episode_metadata import (EPISODE_RECORD, STATS_RECORD, TOPICS_RECORD,
+                                                    last_record)
 from star_teleop.recording.recover import is_finished, recover_file, scan, seal
 from star_teleop.recording.synthetic_traffic import SyntheticRobot
 
@@ -78,6 +79,7 @@ def test_kill_9_mid_episode_then_recover_loses_at_most_about_one_second(ros, tmp
     episode = last_record(metadata, EPISODE_RECORD)
     assert episode["outcome"] == "recovered" and episode["task"] == "crash"
     assert "written" in last_record(metadata, STATS_RECORD)["/joint_states"]
+    assert last_record(metadata, TOPICS_RECORD)["joint_states"] == "/joint_states"   # for export
     with AnyReader([path.parent]) as reader:       # metadata.yaml rewritten for rosbag2 tools
         assert sum(1 for _ in reader.messages()) == len(messages)
     assert recover_file(path).already_finished
