@@ -22,6 +22,7 @@ recorder:
     - right_hand/joint_command
     - cmd_vel
     - instruction
+    - episode/status                 # the sim's episode (task, seed, start, subtasks): star-export stores it
     - glove/left
     - glove/right
     - tracker/left

@@ -15,7 +15,8 @@ from star_msgs_py.contract import ACTION_HORIZON, SIDES, TOPICS
 from star_msgs_py.taxels import default_layout
 from star_msgs_py.vectors import to_relative
 from star_teleop.dataset import layout
-from star_teleop.dataset.alignment import GapError, Stream, as_of, tick_times
+from star_msgs_py.episode_codec import EpisodeStatus, encode_episode_status
+from star_teleop.dataset.alignment import GapError, Stream, align, as_of, common_phase_ns, tick_times
 from star_teleop.dataset.export import ExportError, export_episode, write_dataset_index
 from star_teleop.dataset.norm_stats import StatsAccumulator, compute_norm_stats
 from star_teleop.dataset.settings import ExportSettings
@@ -25,8 +26,8 @@ from star_teleop.recording.synthetic_traffic import NS, SyntheticRobot
 MS = 1_000_000
 
 
-def stream(key, stamps, max_age_ms=100.0, bounds=True):
-    return Stream(key, np.asarray(stamps, dtype=np.int64), max_age_ms * MS, bounds)
+def stream(key, stamps, max_age_ms=100.0, bounds=True, sets_phase=False):
+    return Stream(key, np.asarray(stamps, dtype=np.int64), max_age_ms * MS, bounds, sets_phase)
 
 
 def test_as_of_picks_latest_at_or_before_and_never_a_future_sample():
@@ -55,6 +56,43 @@ def test_tick_range_spans_latest_start_to_last_sample_and_ignores_latched_stream
     assert ticks[0] == 40 * MS and ticks[-1] <= 1000 * MS and ticks[-1] > 1000 * MS - NS / 30
     assert len(ticks) == int((1000 - 40) * 30 / 1000) + 1
     np.testing.assert_allclose(np.diff(ticks), NS / 30, atol=1)
+
+
+def sim_stamps(rate_hz, start_ms, end_ms, step_ms=2):
+    """Stamps of a sim stream: due every 1/rate (integer ns, as the sim's runner), stamped at the
+    end of the physics step the due time falls in."""
+    period, step = int(round(NS / rate_hz)), step_ms * MS
+    due = np.arange(int(np.ceil(start_ms * MS / period)), end_ms * MS // period + 1) * period
+    return -(-due // step) * step
+
+
+def test_ticks_sit_half_a_period_off_the_observation_phase_so_no_sample_repeats_or_skips():
+    """Sim streams stamped up to one physics step late: a grid starting on a sample (the last
+    stream start) took some samples twice and skipped the next (1 frame in 3 in star-collect
+    data); half a period off their phase, every tick takes the next sample."""
+    cams = {k: stream(k, sim_stamps(30, 1000, 10_000), sets_phase=True) for k in ("cam", "ee")}
+    others = {"joints": stream("joints", sim_stamps(100, 320, 10_000), 50),
+              "command": stream("command", np.arange(240, 10_000, 33) * MS + 5 * MS, 200)}
+    ticks, chosen = align({**cams, **others}, 30.0)
+    period = NS / 30
+    start = max(s.stamps_ns[0] for s in (*cams.values(), *others.values()))
+    assert start <= ticks[0] < start + period
+    for key in cams:
+        np.testing.assert_array_equal(np.diff(chosen[key]), 1, err_msg=key)
+        age = ticks - cams[key].stamps_ns[chosen[key]]
+        assert np.all(np.abs(age - period / 2) <= 2 * MS), key
+    unphased = {k: Stream(k, s.stamps_ns, s.max_age_ns) for k, s in cams.items()}
+    _, before = align({**unphased, **others}, 30.0)
+    assert np.sum(np.diff(before["cam"]) == 0) > 50          # what the grid on a sample did
+
+
+def test_common_phase_is_none_without_one():
+    period = NS / 30
+    assert common_phase_ns(sim_stamps(100, 0, 2000), period) is None        # another rate
+    mixed = np.concatenate([sim_stamps(30, 0, 2000), sim_stamps(30, 0, 2000) + int(period / 2)])
+    assert common_phase_ns(mixed, period) is None                          # two cameras, unsynced
+    phase = common_phase_ns(sim_stamps(30, 0, 2000) + 10 * MS, period)
+    assert abs((phase - 10 * MS - MS * 2 / 3 + period / 2) % period - period / 2) < 0.05 * MS
 
 
 @pytest.fixture(scope="module")
@@ -147,7 +185,7 @@ def test_a_gap_beyond_max_age_fails_the_export_and_leaves_no_file(tmp_path, robo
     cam = stamps["right_wrist_camera/image"]
     stamps["right_wrist_camera/image"] = [t for t in cam if not START_NS + NS < t < START_NS + NS * 1.3]
     mcap = write_episode(tmp_path, robot, stamps)
-    with pytest.raises(ExportError, match=r"right_wrist_camera/image: gap at tick 34 \(t = 1\.133 s"):
+    with pytest.raises(ExportError, match=r"right_wrist_camera/image: gap at tick 33 \(t = 1\.100 s"):
         export_episode(mcap, tmp_path / "dataset", settings, progress=False)
     assert not list((tmp_path / "dataset").rglob("*.h5*"))
 
@@ -252,4 +290,40 @@ def test_cli_exports_without_torch_and_the_dataset_reads_without_ros(tmp_path, r
          "f['observation/images/head_camera'].shape, f['instruction'], stats['action']['mean'].shape)"],
         env=env, capture_output=True, text=True, timeout=120)
     assert read.returncode == 0, read.stderr[-3000:]
-    assert read.stdout.split()[:3] == ["77", "(64,)", "(224,"], read.stdout
+    # 1.0 s and 1.5 s of streams in one phase: ticks half a period off it, 30 + 45 frames
+    assert read.stdout.split()[:3] == ["75", "(64,)", "(224,"], read.stdout
+
+
+def status(seed, start_ns, stamp_ns, flags="00"):
+    return encode_episode_status(EpisodeStatus(
+        "multi_object_grasping", seed, ("grasp", "dispose"), tuple(f == "1" for f in flags),
+        False, episode_start_ns=start_ns, stamp_ns=stamp_ns))
+
+
+def test_a_sim_recording_exports_seed_episode_start_and_final_subtasks(tmp_path, robot, settings):
+    """The recorded /star/episode_status names the episode; the latched status of the episode
+    before the reset (stamped before the first frame) does not count."""
+    stamps = full_episode_stamps(1.0)
+    start = START_NS - NS // 10
+    statuses = {START_NS - NS: status(6, START_NS - 20 * NS, START_NS - NS, "11")}
+    statuses.update({START_NS + k * NS // 10: status(7, start, START_NS + k * NS // 10,
+                                                     "10" if k > 4 else "00") for k in range(10)})
+    stamps["episode/status"] = sorted(statuses)
+    replace = {("episode/status", t): msg for t, msg in statuses.items()}
+    mcap = write_episode(tmp_path, robot, stamps, replace=replace)
+    result = export_episode(mcap, tmp_path / "dataset", settings, progress=False)
+    with h5py.File(result.path) as h5:
+        attrs = dict(h5.attrs)
+    assert (attrs["seed"], attrs["episode_start_ns"], attrs["sim_task"]) == \
+        (7, start, "multi_object_grasping")
+    assert attrs["subtask_sequence"] == "10" and json.loads(attrs["subtasks"]) == ["grasp", "dispose"]
+    entry = write_dataset_index(tmp_path / "dataset", settings)["episodes"][0]
+    assert (entry["seed"], entry["episode_start_ns"], entry["subtask_sequence"]) == (7, start, "10")
+
+    spanning = dict(statuses)
+    spanning[START_NS + NS // 2 + 1] = status(8, START_NS + NS // 2, START_NS + NS // 2 + 1)
+    stamps["episode/status"] = sorted(spanning)
+    mcap = write_episode(tmp_path / "spans", robot, stamps,
+                         replace={("episode/status", t): m for t, m in spanning.items()})
+    with pytest.raises(ExportError, match="spans a sim reset: episode multi_object_grasping seed 8"):
+        export_episode(mcap, tmp_path / "spans_dataset", settings, progress=False)

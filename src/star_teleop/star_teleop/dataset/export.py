@@ -20,9 +20,12 @@ from pathlib import Path
 import h5py
 import numpy as np
 from mcap.reader import make_reader
+from rclpy.serialization import deserialize_message
 from tqdm import tqdm
 
-from star_msgs_py.contract import CONTROL_RATE_HZ, SIDES, TAXELS_PER_HAND, topic
+from star_msgs_py.contract import CONTROL_RATE_HZ, SIDES, TAXELS_PER_HAND, message_class, topic
+from star_msgs_py.episode_codec import EpisodeStatus, decode_episode_status
+from star_msgs_py.errors import ContractError
 from star_msgs_py.taxels import default_layout
 from star_msgs_py.vectors import HAND_DOF, RobotVector, dim_names, pack
 
@@ -35,6 +38,7 @@ from .decoding import FrameDecoder
 from .norm_stats import compute_norm_stats, write_norm_stats
 from .reader import episode_paths, read_state_action
 from .settings import ExportSettings
+from .sim_origin import SimOrigin
 
 _TACTILE_IMAGE_BATCH = 64
 
@@ -152,16 +156,29 @@ def stream_topics(recorded: Mapping[str, str], overrides: Mapping[str, str] | No
     """Topic name -> stream key of every exported stream: the contract's name, unless
     ``recorded`` (a file's ``star_topics`` record: the recorder's remapping) or ``overrides``
     (key -> name, for bags recorded by other tools) say otherwise."""
-    unknown = sorted(set(overrides or {}) - set(st.STREAMS))
+    unknown = sorted(set(overrides or {}) - set(st.STREAMS) - {st.EPISODE_STATUS})
     if unknown:
         raise ExportError(f"unknown stream keys {unknown}; the exported streams are "
-                          f"{list(st.STREAMS)}")
+                          f"{list(st.STREAMS)} (and {st.EPISODE_STATUS})")
     chosen = {key: (overrides or {}).get(key) or recorded.get(key) or topic(key).name
               for key in st.STREAMS}
     shared = sorted(key for key, name in chosen.items() if list(chosen.values()).count(name) > 1)
     if shared:
         raise ExportError(f"streams {shared} would all be read from one topic")
     return {name: key for key, name in chosen.items()}
+
+
+def _read_statuses(reader, name: str, mcap_path: Path) -> list[EpisodeStatus]:
+    """The recorded sim episode statuses on topic ``name``, in recorded order."""
+    cls = message_class(topic(st.EPISODE_STATUS).msg_type)
+    statuses = []
+    for _, _, message in reader.iter_messages(topics=[name], log_time_order=True):
+        try:
+            statuses.append(decode_episode_status(deserialize_message(message.data, cls)))
+        except (ContractError, ValueError) as exc:
+            raise ExportError(f"{mcap_path}: {st.EPISODE_STATUS} message stamped "
+                              f"{message.publish_time} ns: {exc}") from exc
+    return statuses
 
 
 def export_episode(mcap_path: str | Path, dataset_dir: str | Path,
@@ -184,10 +201,12 @@ def export_episode(mcap_path: str | Path, dataset_dir: str | Path,
         reader = make_reader(handle)
         metadata = [(m.name, m.metadata) for m in reader.iter_metadata()]
         episode = last_record(metadata, EPISODE_RECORD) or {}
-        names = stream_topics(last_record(metadata, TOPICS_RECORD) or {}, topics)
+        recorded = last_record(metadata, TOPICS_RECORD) or {}
+        names = stream_topics(recorded, topics)
         stamps = _read_stamps(reader, names)
         streams = {key: Stream(key, values, settings.max_age_s[key] * 1e9,
-                               bounds_range=key not in st.LATCHED_STREAMS)
+                               bounds_range=key not in st.LATCHED_STREAMS,
+                               sets_phase=key in st.PHASE_STREAMS)
                    for key, values in stamps.items()}
         try:
             ticks, chosen = align(streams, CONTROL_RATE_HZ)
@@ -199,6 +218,13 @@ def export_episode(mcap_path: str | Path, dataset_dir: str | Path,
                 hint = (f"; read {silent}, the file has {recorded} (a stream recorded under "
                         "another name: --topic KEY=NAME)")
             raise ExportError(f"{mcap_path}: {exc}{hint}") from exc
+        status_topic = ((topics or {}).get(st.EPISODE_STATUS) or recorded.get(st.EPISODE_STATUS)
+                        or topic(st.EPISODE_STATUS).name)
+        try:
+            origin = SimOrigin.from_statuses(_read_statuses(reader, status_topic, mcap_path),
+                                             int(ticks[0]))
+        except ValueError as exc:
+            raise ExportError(f"{mcap_path}: {exc}") from exc
         wanted = {key: _frames_by_sample(indices) for key, indices in chosen.items()}
         target.parent.mkdir(parents=True, exist_ok=True)
         partial = target.with_name(target.name + ".partial")
@@ -234,7 +260,8 @@ def export_episode(mcap_path: str | Path, dataset_dir: str | Path,
                     "instruction": episode.get("instruction", ""),
                     "source": str(mcap_path.resolve()),
                     "image_size": json.dumps(settings.image_size),
-                    "state_dim_names": json.dumps(dim_names())})
+                    "state_dim_names": json.dumps(dim_names()),
+                    **(origin.attributes() if origin else {})})
             os.replace(partial, target)
         except BaseException:
             partial.unlink(missing_ok=True)
@@ -250,10 +277,12 @@ def write_dataset_index(dataset_dir: str | Path, settings: ExportSettings) -> di
     episodes = []
     for path in paths:
         with h5py.File(path, "r") as h5:
+            origin = SimOrigin.from_attributes(h5.attrs)
             episodes.append({"file": str(path.relative_to(dataset_dir)),
                              "frames": int(h5[layout.TIMESTAMPS].shape[0]),
                              **{k: str(h5.attrs[k]) for k in ("episode", "task", "operator",
-                                                              "outcome", "instruction")}})
+                                                              "outcome", "instruction")},
+                             **(origin.index_entry() if origin else {})})
     index = {"format": layout.DATASET_FORMAT, "version": layout.FORMAT_VERSION,
              "rate_hz": CONTROL_RATE_HZ, "cameras": list(layout.CAMERA_NAMES),
              "image_size": settings.image_size, "state_dim_names": dim_names(),

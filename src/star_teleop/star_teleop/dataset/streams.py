@@ -23,3 +23,11 @@ STREAMS: tuple[str, ...] = (*CAMERA_STREAMS, *TACTILE_STREAMS, JOINT_STATE_STREA
 
 LATCHED_STREAMS = frozenset({INSTRUCTION_STREAM})
 """Streams that hold until replaced: they do not bound the episode's tick range."""
+
+PHASE_STREAMS = frozenset({*CAMERA_STREAMS, *TACTILE_STREAMS, *STATE_POSE_STREAMS})
+"""Observation streams sampled at the control rate (together, in the sim): the ticks sit half a
+period off their common phase (``alignment.tick_times``)."""
+
+EPISODE_STATUS = "episode/status"
+"""The sim's episode status (task, seed, episode start, subtasks), when recorded: episode
+attributes, not a frame stream."""

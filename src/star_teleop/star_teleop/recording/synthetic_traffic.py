@@ -18,6 +18,7 @@ from std_msgs.msg import String
 
 from star_msgs_py.contract import (BASE_FRAME, CAMERAS, SIDES, TAXELS_PER_HAND, TOPICS, hand_frame,
                                    hand_joint_names)
+from star_msgs_py.episode_codec import EpisodeStatus, encode_episode_status
 from star_msgs_py.image_codec import camera_info, encode_image
 from star_msgs_py.joint_codec import encode_joint_state
 from star_msgs_py.pose_codec import encode_pose
@@ -120,6 +121,10 @@ class SyntheticRobot:
             return String(data=INSTRUCTION)
         if spec.msg_type == "geometry_msgs/msg/Twist":
             return Twist()
+        if key == "episode/status":          # one episode (seed 0) that started at t = 0
+            return encode_episode_status(EpisodeStatus(
+                "earbud_flipping", 0, ("grasp", "rotate", "release"), (False,) * 3, False,
+                episode_start_ns=0, stamp_ns=t_ns))
         raise KeyError(f"no synthetic message for {key!r} ({spec.msg_type})")
 
 
