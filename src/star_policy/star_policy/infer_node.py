@@ -9,9 +9,12 @@ is honoured) publishes both ``ee_command`` and both hands' ``joint_command`` fro
 hand joints kept inside the hand's ranges (config/robot/hand.yaml).
 
 Parameters: ``checkpoint`` (a training checkpoint directory, e.g. ``runs/x/checkpoints/last``;
-required), ``config_file`` (default config/policy.yaml) and every setting of that file by its
-dotted name (``replan_steps``, ``limits.max_ee_step_m``, ``max_age_s.cameras``, ...),
-``enabled`` (settable live: false stops commanding; true starts afresh from new observations),
+required unless ``replay_dataset``), ``replay_dataset`` (an exported sim dataset: instead of a
+model, answer each observation with the recorded chunk of the running episode's seed,
+:mod:`star_policy.control.replay`; the node then also follows ``/star/episode_status``),
+``config_file`` (default config/policy.yaml) and every setting of that file by its dotted name
+(``replan_steps``, ``limits.max_ee_step_m``, ``max_age_s.cameras``, ...), ``enabled``
+(settable live: false stops commanding; true starts afresh from new observations),
 ``topics.<key>`` to remap a contract topic. Bad messages, stale streams, refused chunks and
 model errors each log one throttled warning and the node holds its last command.
 """
@@ -27,7 +30,8 @@ from rclpy.qos import QoSProfile
 from rcl_interfaces.msg import SetParametersResult
 
 from star_msgs_py import contract
-from star_msgs_py.contract import BASE_FRAME, POLICY_NODE_NAME, SIDES, hand_joint_names
+from star_msgs_py.contract import BASE_FRAME, CAMERAS, POLICY_NODE_NAME, SIDES, hand_joint_names
+from star_msgs_py.episode_codec import decode_episode_status
 from star_msgs_py.errors import ContractError
 from star_msgs_py.image_codec import decode_image
 from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
@@ -41,7 +45,8 @@ from star_sim_bridge.description.hand import load_hand_spec
 
 from .control.chunking import ActionChunker
 from .control.controller import PolicyController
-from .control.observations import INSTRUCTION, ObservationCache, stream_keys
+from .control.observations import INSTRUCTION, ObservationCache, Snapshot, stream_keys
+from .control.replay import ReplayPolicy
 from .control.safety import hand_joint_bounds
 from .control.settings import PolicySettings
 from .control.worker import InferenceWorker
@@ -58,23 +63,33 @@ class PolicyNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__(POLICY_NODE_NAME, **node_kwargs)
         checkpoint = self.declare_parameter("checkpoint", "").value
+        replay = self.declare_parameter("replay_dataset", "").value
         config_file = self.declare_parameter("config_file", "").value or None
         flat = {name: self.declare_parameter(name, default).value
                 for name, default in PolicySettings.load(config_file).flat().items()}
         self.settings = s = PolicySettings.from_flat(flat)
-        if not checkpoint:
+        if not checkpoint and not replay:
             raise ValueError("parameter 'checkpoint' is required: a checkpoint directory such as "
-                             "runs/tiny/checkpoints/last (made by star-train)")
+                             "runs/tiny/checkpoints/last (made by star-train), or "
+                             "'replay_dataset': an exported sim dataset")
         if s.inference.dtype not in _DTYPES:
             raise ValueError(f"inference.dtype must be one of {sorted(_DTYPES)}")
-        torch.set_num_threads(s.inference.torch_threads())
-        self.policy = VTLAPolicy.from_checkpoint(checkpoint, device=s.inference.device,
-                                                 dtype=_DTYPES[s.inference.dtype])
-        cfg = self.policy.model.cfg
-        keys = stream_keys(cfg.vision.cameras, cfg.recipe.use_tactile)
-        cache = ObservationCache(cfg.vision.cameras, cfg.recipe.use_tactile, cfg.vision.image_size,
-                                 s.stream_max_age_s(keys))
-        chunker = ActionChunker(s.rate_hz, cfg.action_horizon, s.replan_steps,
+        self.policy = self.replay = None
+        if replay:                      # the model's inputs: every camera and touch, at 224
+            self.replay = ReplayPolicy(replay)
+            cameras, tactile, size = tuple(CAMERAS), True, 224
+            horizon, name = self.replay.horizon, "replay"
+            self._follow_episodes()
+        else:
+            torch.set_num_threads(s.inference.torch_threads())
+            self.policy = VTLAPolicy.from_checkpoint(checkpoint, device=s.inference.device,
+                                                     dtype=_DTYPES[s.inference.dtype])
+            cfg = self.policy.model.cfg
+            cameras, tactile, size = cfg.vision.cameras, cfg.recipe.use_tactile, cfg.vision.image_size
+            horizon, name = cfg.action_horizon, cfg.name
+        keys = stream_keys(cameras, tactile)
+        cache = ObservationCache(cameras, tactile, size, s.stream_max_age_s(keys))
+        chunker = ActionChunker(s.rate_hz, horizon, s.replan_steps,
                                 s.ensemble_decay if s.temporal_ensemble else None)
         self.controller = PolicyController(cache, chunker, s.limits,
                                            hand_joint_bounds(load_hand_spec()["actuated"]))
@@ -95,10 +110,11 @@ class PolicyNode(Node):
             self._stats_from: dict[str, int] = {}
             self.create_timer(s.stats_period_s, self._log_stats,
                               clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME))
+        source = (f"{len(self.replay.episodes)} recorded episodes of {replay}" if self.replay else
+                  f"{checkpoint}: {self.policy.model.num_parameters() / 1e6:.1f} M parameters")
         self.get_logger().info(
-            f"policy {cfg.name} from {checkpoint}: {self.policy.model.num_parameters() / 1e6:.1f} M "
-            f"parameters, commands at {s.rate_hz:g} Hz, a new chunk every {s.replan_steps} steps"
-            f"{', temporal ensembling' if s.temporal_ensemble else ''}")
+            f"policy {name} from {source}, commands at {s.rate_hz:g} Hz, a new chunk every "
+            f"{s.replan_steps} steps{', temporal ensembling' if s.temporal_ensemble else ''}")
 
     # -- observations ---------------------------------------------------------------------------
     def _subscribe(self, key: str) -> None:
@@ -134,8 +150,26 @@ class PolicyNode(Node):
         self.controller.cache.put(key, stamp, value)
         self.worker.notify()
 
+    def _follow_episodes(self) -> None:
+        """Replay: tell the replay policy which sim episode runs (task, seed, start)."""
+        spec = contract.topic("episode/status")
+
+        def on_status(msg) -> None:
+            try:
+                status = decode_episode_status(msg)
+            except ContractError as exc:
+                self._warn("bad episode/status", f"episode status rejected: {exc}")
+                return
+            self.replay.start_episode(status.task, status.seed, status.episode_start_ns)
+        self.create_subscription(contract.message_class(spec.msg_type),
+                                 topic_parameter(self, "episode/status"), on_status,
+                                 subscriber_qos(spec))
+
     # -- inference ------------------------------------------------------------------------------
-    def _infer(self, observation):
+    def _infer(self, snapshot: Snapshot):
+        if self.replay is not None:
+            return self.replay.chunk(snapshot.time_ns, snapshot.state)
+        observation = snapshot.observation
         seed = self.settings.inference.seed
         self._chunks += 1
         return self.policy.infer(observation.images, observation.tactile_images, observation.state,

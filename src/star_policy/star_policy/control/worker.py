@@ -2,7 +2,8 @@
 complete observation.
 
 It waits until the controller wants a chunk (woken by :meth:`notify` on each new observation,
-or by a short poll), takes a snapshot, runs ``infer`` and delivers the result. Problems (an
+or by a short poll), takes a snapshot, runs ``infer`` on it (the model reads its observation, the
+replay policy also its time) and delivers the result. Problems (an
 incomplete observation, a refused chunk, an exception from the model) go to ``report(kind,
 text)`` for the node to log, throttled; the worker keeps going.
 """
@@ -15,7 +16,6 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..model.preprocessing import RawObservation
 from .controller import PolicyController
 from .observations import Snapshot
 
@@ -25,7 +25,7 @@ _POLL_S = 0.005
 class InferenceWorker:
     """Background thread: controller.request -> infer -> controller.deliver."""
 
-    def __init__(self, controller: PolicyController, infer: Callable[[RawObservation], np.ndarray],
+    def __init__(self, controller: PolicyController, infer: Callable[[Snapshot], np.ndarray],
                  clock_ns: Callable[[], int], report: Callable[[str, str], None]):
         self.controller, self.infer, self.clock_ns, self.report = controller, infer, clock_ns, report
         self.inference_s: deque[float] = deque(maxlen=10_000)   # wall time of each model call
@@ -61,7 +61,7 @@ class InferenceWorker:
     def run_once(self, snapshot: Snapshot) -> None:
         start = time.perf_counter()
         try:
-            chunk = self.infer(snapshot.observation)
+            chunk = self.infer(snapshot)
         except Exception as exc:                 # the model must never take the node down
             self.controller.refuse(self.clock_ns())
             self.report("inference", f"{type(exc).__name__}: {exc}")

@@ -8,7 +8,9 @@
 By default the sim node (``realtime:=false``: as fast as the CPU allows, everything on sim
 time) and the policy node run in this process on real DDS; ``--external`` evaluates a sim and a
 policy node already running on this ROS domain instead. Prints each trial and the paper's SR
-and TCR; the JSON report holds every trial's subtask flags.
+and TCR; the JSON report holds every trial's subtask flags. ``--replay DATASET`` (no
+checkpoint) replays the dataset's sim episodes through the policy node instead of a model
+(:mod:`star_policy.evaluation.replay`) and reports how many reached the recorded outcome.
 """
 from __future__ import annotations
 
@@ -68,10 +70,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="star-eval", description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--checkpoint", help="checkpoint directory (not with --external)")
-    parser.add_argument("--task", default="multi_object_grasping")
-    parser.add_argument("--episodes", type=int, default=10)
-    parser.add_argument("--seed", type=int, default=1000, help="seed of the first trial")
-    parser.add_argument("--seconds", type=float, default=12.0, help="sim seconds per trial")
+    parser.add_argument("--replay", type=Path, metavar="DATASET",
+                        help="replay this exported sim dataset's episodes instead of a checkpoint "
+                             "(default: all its episodes of --task, or of every task)")
+    parser.add_argument("--task", default=None, help="default multi_object_grasping")
+    parser.add_argument("--episodes", type=int, default=None, help="default 10")
+    parser.add_argument("--seed", type=int, default=None, help="seed of the first trial (1000)")
+    parser.add_argument("--seconds", type=float, default=None,
+                        help="sim seconds per trial (12; replay: each recording's length)")
     parser.add_argument("--report", type=Path, help="write the JSON report here")
     parser.add_argument("--external", action="store_true",
                         help="use a sim and a policy node already running on this ROS domain")
@@ -81,8 +87,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--temporal-ensemble", action="store_true",
                         help="policy node parameter temporal_ensemble")
     args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    if args.replay is not None:
+        return _replay_main(parser, args)
+    args.task = args.task or "multi_object_grasping"
+    args.episodes = 10 if args.episodes is None else args.episodes
+    args.seed = 1000 if args.seed is None else args.seed
+    args.seconds = 12.0 if args.seconds is None else args.seconds
     if not args.external and not args.checkpoint:
-        parser.error("--checkpoint is required unless --external")
+        parser.error("--checkpoint is required unless --external (or --replay)")
     params = {}
     if args.replan_steps is not None:
         params["replan_steps"] = args.replan_steps
@@ -98,10 +110,42 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"[eval] {report['episodes']} trials of {', '.join(report['tasks'])}: "
           f"SR {report['success_rate']:.2f}, TCR {report['task_completion_rate']:.3f}; "
           f"per subtask {json.dumps({k: round(v, 2) for k, v in report['subtask_completion_rates'].items()})}")
-    if args.report:
-        args.report.parent.mkdir(parents=True, exist_ok=True)
-        args.report.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
-        print(f"[eval] report {args.report}")
+    _write_report(report, args.report)
+    return 0
+
+
+def _write_report(report: dict, path: Path | None) -> None:
+    if path:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+        print(f"[eval] report {path}")
+
+
+def _replay_main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """``--replay DATASET``: the dataset's sim episodes through the policy node."""
+    from .replay import evaluate_replay, replay_trials
+
+    if args.checkpoint or args.external:
+        parser.error("--replay runs its own policy node: no --checkpoint, no --external")
+    seeds = None
+    if args.seed is not None or args.episodes is not None:
+        seeds = range(args.seed or 0, (args.seed or 0) + (args.episodes or 10))
+    try:
+        trials = replay_trials(args.replay, args.task, seeds, args.seconds)
+    except ValueError as exc:
+        parser.error(str(exc))
+    force_localhost_discovery()
+    claim_domain_id()
+    params = {"replan_steps": args.replan_steps} if args.replan_steps is not None else {}
+    if args.temporal_ensemble:
+        params["temporal_ensemble"] = True
+    report = evaluate_replay(args.replay, trials, realtime=args.realtime,
+                             render_size=args.render_size, policy_parameters=params)
+    replay = report["replay"]
+    print(f"[eval] replay of {args.replay}: {replay['agreeing']} of {replay['trials']} trials "
+          f"reached the recorded subtask sequence ({100 * replay['agreement']:.0f} %); SR "
+          f"{report['success_rate']:.2f}, TCR {report['task_completion_rate']:.3f}")
+    _write_report(report, args.report)
     return 0
 
 

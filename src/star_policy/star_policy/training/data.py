@@ -48,18 +48,24 @@ def dataset_norm_stats(dataset_dir: str | Path, mode: str = "quantile") -> NormS
                      VectorStats.from_dict(doc["relative_action"]), mode)
 
 
+def absolute_chunk(action: np.ndarray, t: int, horizon: int = ACTION_HORIZON
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The recorded absolute actions of steps t..t+H-1 (H, 64) of an episode's action (T, 64),
+    the last one repeated past the end, and which steps exist (H,)."""
+    frames = len(action)
+    if not 0 <= t < frames:
+        raise IndexError(f"frame {t} outside an episode of {frames} frames")
+    steps = t + np.arange(horizon)
+    return action[np.minimum(steps, frames - 1)], steps < frames
+
+
 def chunk_targets(state: np.ndarray, action: np.ndarray, forces: np.ndarray, t: int,
                   horizon: int = ACTION_HORIZON) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Targets of frame ``t`` of one episode (state, action (T, 64), forces (T, 2, 268)):
     relative action chunk (H, 64) (not normalized), valid mask (H,), future forces (2, H, 268)
     at steps t+1..t+H. Past the end the last action / forces repeat (the action steps invalid)."""
-    frames = len(state)
-    if not 0 <= t < frames:
-        raise IndexError(f"frame {t} outside an episode of {frames} frames")
-    steps = t + np.arange(horizon)
-    valid = steps < frames
-    chunk = action[np.minimum(steps, frames - 1)]
-    future = forces[np.minimum(steps + 1, frames - 1)]
+    chunk, valid = absolute_chunk(action, t, horizon)
+    future = forces[np.minimum(t + 1 + np.arange(horizon), len(forces) - 1)]
     return to_relative(chunk, state[t]), valid, np.ascontiguousarray(future.transpose(1, 0, 2))
 
 
