@@ -27,3 +27,9 @@ limits:
   max_joint_step_rad: 0.15      # per tick and hand joint: 4.5 rad/s
   max_chunk_offset_m: 0.5       # EE target farther than this from the current EE: refuse
   max_chunk_joint_offset_rad: 3.2
+# Lockstep evaluation (star-eval --lockstep, its default): the sim waits for this node's permits
+# on /star/lockstep/permit, so a trial's outcome does not depend on this computer's speed.
+lockstep:
+  enabled: false
+  latency_s: 0.1                # a chunk counts as delivered this long (sim time) after its tick
+  timeout_s: 30.0               # samples the sim announced missing this long: warn, go on

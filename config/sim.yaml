@@ -4,6 +4,12 @@
 task: earbud_flipping     # a file name in config/tasks/ without .yaml
 seed: 0
 realtime: true            # false: run as fast as the CPU allows (nodes follow /clock)
+# Lockstep (star-eval's default): the sim waits for the policy node's permits on
+# /star/lockstep/permit, so physics never outruns the policy and a trial's outcome does not
+# depend on the CPU (star_sim_bridge/lockstep.py). timeout_s without a permit: warn, run free.
+lockstep:
+  enabled: false
+  timeout_s: 30.0
 
 physics:
   timestep: 0.002         # s (500 Hz); every publish rate below is kept exactly in sim time

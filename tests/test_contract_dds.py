@@ -9,6 +9,8 @@ from star_msgs_py.contract import CAMERAS, TOPICS, hand_joint_names, message_cla
 from star_msgs_py.episode_codec import EpisodeStatus, decode_episode_status, encode_episode_status
 from star_msgs_py.image_codec import camera_info, decode_image, encode_image, intrinsics
 from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
+from star_msgs_py.lockstep_codec import (Permit, SimHold, decode_hold, decode_permit, encode_hold,
+                                         encode_permit)
 from star_msgs_py.pose_codec import decode_pose, decode_twist, encode_pose, encode_twist
 from star_msgs_py.qos import qos_for, subscriber_qos
 from star_msgs_py.stamps import ns_to_stamp, stamp_to_ns
@@ -64,10 +66,17 @@ def sample(key):
     if spec.msg_type == "rosgraph_msgs/msg/Clock":
         return Clock(clock=ns_to_stamp(123_456_789_012)), \
             lambda m: stamp_to_ns(m.clock) == 123_456_789_012 or pytest.fail(str(m))
+    if key == "lockstep/hold":
+        hold = SimHold(5, 2**40 + 3, {"joint_states": 2**40, "head_camera/image": 2**40 - 7})
+        return encode_hold(hold), lambda m: decode_hold(m) == hold or pytest.fail(str(m))
+    if key == "lockstep/permit":
+        permit = Permit(5, 2**40 + 3, {"left_arm/ee_command": 2**40})
+        return encode_permit(permit), lambda m: decode_permit(m) == permit or pytest.fail(str(m))
     if spec.msg_type == "diagnostic_msgs/msg/DiagnosticArray":
         status = EpisodeStatus("multi_object_grasping", 7, tuple(f"s{i}" for i in range(8)),
                                (False, True, False, True, True, True, True, True), False,
-                               episode_start_ns=5, stamp_ns=9)
+                               episode_start_ns=5, stamp_ns=9,
+                               completed_ns=(-1, 7, -1, 8, 8, 8, 9, 9))
         return encode_episode_status(status), \
             lambda m: decode_episode_status(m) == status or pytest.fail(str(m))
     raise AssertionError(f"no sample for {spec.msg_type}")

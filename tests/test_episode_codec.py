@@ -26,3 +26,17 @@ def test_malformed_status_raises():
         decode_episode_status(msg)
     with pytest.raises(ContractError):
         EpisodeStatus("t", 1, ("a", "b"), (True,), False)
+
+
+def test_completion_times_give_the_status_as_of_a_sim_time():
+    status = EpisodeStatus("stacked_book_retrieval", 2, ("pull", "grasp", "retrieve", "place"),
+                           (True, True, True, False), False, episode_start_ns=100,
+                           stamp_ns=9_000, completed_ns=(1_000, 2_000, 5_000, -1))
+    back = decode_episode_status(encode_episode_status(status))
+    assert back == status
+    assert back.as_of(4_999).sequence == "1100" and back.as_of(4_999).completed_ns[2] == -1
+    assert back.as_of(5_000).sequence == "1110" and not back.as_of(10**9).success
+    done = EpisodeStatus("t", 1, ("a",), (True,), True, completed_ns=(7,))
+    assert done.as_of(7).success and not done.as_of(6).success
+    plain = EpisodeStatus("t", 1, ("a",), (True,), True)          # no times: unchanged
+    assert plain.as_of(0) == plain

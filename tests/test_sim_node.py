@@ -24,7 +24,7 @@ from star_msgs_py.tactile_codec import decode_tactile
 from star_sim_bridge.sim_node import SimNode
 
 PUBLISHED = [k for k, s in TOPICS.items()
-             if not k.startswith(("glove/", "tracker/")) and s.qos != "command"]
+             if not k.startswith(("glove/", "tracker/", "lockstep/")) and s.qos != "command"]
 KEEP_ALL = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
                       reliability=ReliabilityPolicy.BEST_EFFORT)
 

@@ -135,6 +135,14 @@ def _build_topics() -> dict[str, TopicSpec]:
     topics["episode/status"] = TopicSpec(
         "/star/episode_status", "diagnostic_msgs/msg/DiagnosticArray", "latched", 10.0,
         "sim episode: task, seed, subtasks done, success (star_msgs_py.episode_codec)")
+    # Lockstep evaluation (star_msgs_py.lockstep_codec): latched, so only the newest matters and
+    # a late joiner gets it.
+    topics["lockstep/hold"] = TopicSpec(
+        "/star/lockstep/hold", "diagnostic_msgs/msg/DiagnosticArray", "latched", None,
+        "sim -> policy: the sim stands at this time; the stamps of what it published")
+    topics["lockstep/permit"] = TopicSpec(
+        "/star/lockstep/permit", "diagnostic_msgs/msg/DiagnosticArray", "latched", None,
+        "policy -> sim: step up to this time once these commands arrived")
     return topics
 
 

@@ -30,6 +30,12 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.BEST_EFFORT)
 """/clock, as rclpy's TimeSource subscribes to it (use_sim_time)."""
 
+def reliable(profile: QoSProfile) -> QoSProfile:
+    """``profile`` made reliable (lockstep: a sample the other side waits for must arrive)."""
+    return QoSProfile(history=profile.history, depth=profile.depth,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=profile.durability)
+
+
 _BY_KIND: dict[str, QoSProfile] = {
     "sensor": SENSOR_QOS,
     "state": STATE_QOS,

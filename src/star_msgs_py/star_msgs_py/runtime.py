@@ -80,15 +80,15 @@ def topic_parameter(node, key: str) -> str:
     return _name_parameter(node, "topics." + key.replace("/", "."), topic(key).name)
 
 
-def contract_publisher(node, key: str):
-    """A publisher of contract topic ``key`` on ``node``: the contract's type and QoS, on the
-    name of parameter ``topics.<key>`` (see :func:`topic_parameter`)."""
+def contract_publisher(node, key: str, qos=None):
+    """A publisher of contract topic ``key`` on ``node``: the contract's type and QoS (or
+    ``qos``), on the name of parameter ``topics.<key>`` (see :func:`topic_parameter`)."""
     from .contract import message_class, topic
     from .qos import qos_for
 
     spec = topic(key)
     return node.create_publisher(message_class(spec.msg_type), topic_parameter(node, key),
-                                 qos_for(spec))
+                                 qos or qos_for(spec))
 
 
 def service_parameter(node, key: str) -> str:

@@ -17,6 +17,9 @@ model, answer each observation with the recorded chunk of the running episode's 
 (settable live: false stops commanding; true starts afresh from new observations),
 ``topics.<key>`` to remap a contract topic. Bad messages, stale streams, refused chunks and
 model errors each log one throttled warning and the node holds its last command.
+``lockstep.enabled`` (evaluation): ticks follow the sim instead of the timer and the node
+permits the sim's progress (:mod:`star_policy.lockstep_link`); observations are then
+subscribed reliably.
 """
 from __future__ import annotations
 
@@ -26,7 +29,7 @@ import rclpy.clock
 import torch
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import SetParametersResult
 
 from star_msgs_py import contract
@@ -50,6 +53,7 @@ from .control.replay import ReplayPolicy
 from .control.safety import hand_joint_bounds
 from .control.settings import PolicySettings
 from .control.worker import InferenceWorker
+from .lockstep_link import LockstepLink
 from .model.policy import VTLAPolicy
 
 DESCRIPTION = "VTLA policy node: turns observations into 50-step action chunks and publishes commands."
@@ -102,10 +106,13 @@ class PolicyNode(Node):
                      for key in (f"{side}_arm/ee_command", f"{side}_hand/joint_command")}
         if not self.declare_parameter("enabled", True).value:
             self.controller.reset(0, enabled=False)
+        self.lockstep = LockstepLink(self) if s.lockstep.enabled else None
         self.add_on_set_parameters_callback(self._on_parameters)
         self._chunks = 0
-        self.worker = InferenceWorker(self.controller, self._infer, self._now_ns, self._warn).start()
-        self.create_timer(1.0 / s.rate_hz, self._tick)
+        self.worker = InferenceWorker(self.controller, self._infer, self._now_ns, self._warn,
+                                      self.lockstep.chunk_done if self.lockstep else None).start()
+        if self.lockstep is None:
+            self.create_timer(1.0 / s.rate_hz, self._tick)
         if s.stats_period_s > 0:
             self._stats_from: dict[str, int] = {}
             self.create_timer(s.stats_period_s, self._log_stats,
@@ -123,8 +130,9 @@ class PolicyNode(Node):
             qos = qos_for(spec)
         else:
             base = subscriber_qos(spec)
-            qos = QoSProfile(depth=1, history=base.history, reliability=base.reliability,
-                             durability=base.durability)
+            qos = QoSProfile(depth=1, history=base.history, durability=base.durability,
+                             reliability=(ReliabilityPolicy.RELIABLE if self.settings.lockstep.enabled
+                                          else base.reliability))
         self.create_subscription(contract.message_class(spec.msg_type), topic_parameter(self, key),
                                  lambda msg, k=key: self._on_observation(k, msg), qos)
 
@@ -149,6 +157,8 @@ class PolicyNode(Node):
             return
         self.controller.cache.put(key, stamp, value)
         self.worker.notify()
+        if self.lockstep is not None:
+            self.lockstep.advance()
 
     def _follow_episodes(self) -> None:
         """Replay: tell the replay policy which sim episode runs (task, seed, start)."""
@@ -217,7 +227,10 @@ class PolicyNode(Node):
             if param.name == "enabled":
                 if param.type_ != Parameter.Type.BOOL:
                     return SetParametersResult(successful=False, reason="enabled must be a bool")
-                self.controller.reset(self._now_ns(), enabled=param.value)
+                if self.lockstep is not None:
+                    self.lockstep.set_enabled(param.value)
+                else:
+                    self.controller.reset(self._now_ns(), enabled=param.value)
                 self.get_logger().info("enabled: starting afresh from new observations"
                                        if param.value else "disabled: no commands")
         return SetParametersResult(successful=True)

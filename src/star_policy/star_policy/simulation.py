@@ -45,7 +45,8 @@ class SimSession:
     """In-process sim (optional) plus caller-supplied nodes, and episode control over ROS."""
 
     def __init__(self, *, task: str, seed: int = 0, realtime: bool = False,
-                 render_size: int = 224, tactile_noise: bool = True, launch_sim: bool = True):
+                 render_size: int = 224, tactile_noise: bool = True, launch_sim: bool = True,
+                 lockstep: bool = False):
         short_gil_switch_interval()       # many busy threads share this interpreter
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
@@ -69,7 +70,8 @@ class SimSession:
                 Parameter("task", value=task), Parameter("seed", value=int(seed)),
                 Parameter("realtime", value=realtime), Parameter("tactile_noise", value=tactile_noise),
                 Parameter("render_width", value=render_size),
-                Parameter("render_height", value=render_size)]))
+                Parameter("render_height", value=render_size),
+                Parameter("lockstep.enabled", value=lockstep)]))
 
     def add(self, node: Node) -> Node:
         """Spin ``node`` (created with ``context=session.context``), in an executor of its own."""
@@ -110,9 +112,12 @@ class SimSession:
             raise RuntimeError(response.message)
 
         def fresh() -> bool:
+            # The new episode's status: a new start, or (lockstep: the sim may stand still, so
+            # resets can fall on the same sim time) the reset's own status, stamped at its start.
             s = self.status
             return (s is not None and s.task == task and s.seed == seed and
-                    (previous is None or s.episode_start_ns != previous.episode_start_ns))
+                    (previous is None or s.episode_start_ns != previous.episode_start_ns or
+                     s.stamp_ns == s.episode_start_ns >= previous.stamp_ns))
         wait_for(fresh, timeout, f"the episode status of {task} seed {seed}")
         return self.status
 

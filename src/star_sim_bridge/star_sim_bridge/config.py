@@ -45,11 +45,14 @@ class SimConfig:
     render: RenderSettings
     tactile_noise: bool
     ik: IkParams
+    lockstep: bool = False            # wait for the policy's permits (lockstep.py)
+    lockstep_timeout_s: float = 30.0  # no permit for this long: warn once, run free
 
     @classmethod
     def load(cls, path: str | Path | None = None, **overrides) -> "SimConfig":
         """Read sim.yaml (default config/sim.yaml); keyword overrides replace top-level fields
-        (``task``, ``seed``, ``realtime``, ``timestep``, ``tactile_noise``, ``render`` as a
+        (``task``, ``seed``, ``realtime``, ``timestep``, ``tactile_noise``, ``lockstep``,
+        ``lockstep_timeout_s``, ``render`` as a
         RenderSettings or a dict of its fields, ``rates`` merged into the file's rates)."""
         with open(path or config_path("sim.yaml"), encoding="utf-8") as handle:
             doc = yaml.safe_load(handle)
@@ -65,7 +68,9 @@ class SimConfig:
                      contact_solimp=tuple(map(float, doc["physics"]["contact_solimp"])), rates=rates,
                      render=RenderSettings(**render),
                      tactile_noise=bool(doc.get("tactile", {}).get("noise", True)),
-                     ik=IkParams(**doc.get("ik", {})))
+                     ik=IkParams(**doc.get("ik", {})),
+                     lockstep=bool(doc.get("lockstep", {}).get("enabled", False)),
+                     lockstep_timeout_s=float(doc.get("lockstep", {}).get("timeout_s", 30.0)))
         if "render" in overrides and isinstance(overrides["render"], dict):
             overrides["render"] = dataclasses.replace(config.render, **overrides["render"])
         if "rates" in overrides:

@@ -122,6 +122,8 @@ class RenderWorker:
         self._free: queue.Queue[int] = queue.Queue()
         self._jobs: queue.Queue[tuple[int, int] | None] = queue.Queue()
         self._ready = threading.Event()
+        self._done = threading.Condition()
+        self._submitted = self._finished = 0      # frames queued / handed to the sink (or failed)
         self._error: BaseException | None = None
         self.rig: CameraRig | None = None
         self._thread = threading.Thread(target=self._run, args=(model, settings),
@@ -155,6 +157,9 @@ class RenderWorker:
                         self._free.put(slot)
                     self.on_error(f"camera frame at {stamp_ns} ns dropped: "
                                   f"{type(exc).__name__}: {exc}")
+                with self._done:
+                    self._finished += 1
+                    self._done.notify_all()
         finally:
             self.rig.close()
 
@@ -165,7 +170,15 @@ class RenderWorker:
     def submit(self, slot: int, data: mujoco.MjData, stamp_ns: int) -> None:
         """Snapshot ``data`` into ``slot`` (from :meth:`wait_for_slot`) and queue its render."""
         self.rig.capture(data, slot)
+        with self._done:
+            self._submitted += 1
         self._jobs.put((slot, stamp_ns))
+
+    def wait_idle(self, timeout: float = 10.0) -> bool:
+        """Block until every submitted frame has been handed to the sink (lockstep: what the
+        sim announces as published must be); False if that took longer than ``timeout``."""
+        with self._done:
+            return self._done.wait_for(lambda: self._finished >= self._submitted, timeout)
 
     def close(self) -> None:
         """Render what was submitted, then stop the thread and free the GL context."""

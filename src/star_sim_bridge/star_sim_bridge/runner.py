@@ -5,6 +5,12 @@ pacing, the render pipeline and episode resets, in one thread. No ROS: outputs g
 Each stream fires on the first step at or after its next due time (multiples of its period
 in integer nanoseconds), so its average rate is exact in sim time and a stamp is never off by
 more than one physics step.
+
+Lockstep (``config.lockstep``, :mod:`.lockstep`): the loop takes a step only when the policy's
+newest permit allows it. Where it must stand still it first lets the render thread publish
+every submitted frame, then announces the hold (sim time and the stamp of the newest sample of
+every stream). A reset then starts every stream's schedule afresh at the episode start, so an
+episode's samples fall on the same steps whatever the sim time at which it began.
 """
 from __future__ import annotations
 
@@ -21,6 +27,7 @@ from star_msgs_py.contract import SIDES
 from star_msgs_py.episode_codec import EpisodeStatus
 
 from .config import STREAMS, SimConfig
+from .lockstep import LockstepGate
 from .rendering import Intrinsics, RenderWorker, camera_intrinsics
 from .simulator import Simulation
 
@@ -43,6 +50,7 @@ class Outputs(Protocol):
     def episode_status(self, status: EpisodeStatus) -> None: ...
     def instruction(self, text: str) -> None: ...
     def warning(self, text: str) -> None: ...
+    def lockstep_hold(self, epoch_ns: int, time_ns: int, stamps: dict[str, int]) -> None: ...
 
 
 class SimRunner:
@@ -63,6 +71,12 @@ class SimRunner:
         self._thread: threading.Thread | None = None
         self._bad_qacc = 0
         self.error: BaseException | None = None
+        self.lockstep = (LockstepGate(config.lockstep_timeout_s, outputs.warning)
+                         if config.lockstep else None)
+        self.published: dict[str, int] = {}   # stream -> stamp of its newest sample this episode
+        self._held: tuple[int, int] | None = None
+        if self.lockstep is not None:
+            self.lockstep.start_epoch(self.sim.time_ns)
 
     # -- lifecycle -----------------------------------------------------------------------------
     def start(self) -> "SimRunner":
@@ -75,6 +89,8 @@ class SimRunner:
 
     def stop(self) -> None:
         self._stop.set()
+        if self.lockstep is not None:
+            self.lockstep.wake()
         if self._thread is not None:
             self._thread.join(timeout=10.0)
         if self.renderer is not None:
@@ -84,6 +100,7 @@ class SimRunner:
     def _start_renderer(self) -> None:
         def sink(stamp_ns: int, frames: dict[str, np.ndarray]) -> None:
             self.outputs.camera_frames(stamp_ns, frames, self.intrinsics)
+            self.published["cameras"] = stamp_ns
         self.renderer = RenderWorker(self.sim.model, self.config.render, sink,
                                      self.outputs.warning)
 
@@ -97,12 +114,18 @@ class SimRunner:
         """Load ``task`` (recompiling only if it changed) and reset it to ``seed``, in the loop
         thread; raises what the reset raised (e.g. an unknown task: the old one stays)."""
         def do_reset() -> None:
+            if self.lockstep is not None and self.renderer is not None:
+                self.renderer.wait_idle()      # the old episode's frames go out first
             if task != self.sim.task.name:
                 self.sim.load(task)
                 if self.renderer is not None:
                     self.renderer.close()
                     self._start_renderer()
             self.sim.reset(seed)
+            if self.lockstep is not None:
+                self.next_due = dict.fromkeys(STREAMS, self.sim.time_ns)
+                self.published.clear()
+                self.lockstep.start_epoch(self.sim.time_ns)
             self.outputs.instruction(self.sim.task.instruction)
             self.outputs.episode_status(self.sim.episode_status())
         self._call_in_loop(do_reset, timeout)
@@ -113,6 +136,8 @@ class SimRunner:
             with self.lock:
                 return fn()
         self._requests.append((fn, done, box))
+        if self.lockstep is not None:
+            self.lockstep.wake()
         if not done.wait(timeout):
             raise TimeoutError(f"the sim loop did not run the request within {timeout} s")
         if box and isinstance(box[0], BaseException):
@@ -133,6 +158,10 @@ class SimRunner:
                     box.append(exc)
                 done.set()
                 self._anchor()
+            if self.lockstep is not None and not self.lockstep.may_step(self.sim.time_ns):
+                self._hold()
+                self.lockstep.wait(self.sim.time_ns)
+                continue
             try:
                 self.step_once()
                 failed = 0
@@ -178,6 +207,9 @@ class SimRunner:
             self._bad_qacc = bad
             self.outputs.warning("physics became unstable and MuJoCo reset the state "
                                  f"(bad acceleration, {bad} time(s) so far)")
+        for stream in due:
+            if stream != "cameras":            # frames count once the render thread sent them
+                self.published[stream] = now
         if "clock" in due:
             self.outputs.clock(now)
         if "joint_states" in out:
@@ -188,6 +220,22 @@ class SimRunner:
             self.outputs.tactile(now, out["tactile"])
         if "episode_status" in out:
             self.outputs.episode_status(out["episode_status"])
+
+    def _hold(self) -> None:
+        """Lockstep: standing still at this step; announce it once (after the render thread
+        published every submitted frame, and with /clock at this very time)."""
+        now, epoch = self.sim.time_ns, self.lockstep.epoch_ns
+        if self._held == (epoch, now):
+            return
+        if self.renderer is not None and not self.renderer.wait_idle():
+            self.outputs.warning("lockstep: the render thread did not finish within 10 s")
+        if self.published.get("clock") != now:
+            self.outputs.clock(now)
+            self.published["clock"] = now
+        self._held = (epoch, now)
+        stamps = {s: t for s, t in self.published.items()
+                  if s in ("joint_states", "ee_pose", "tactile", "cameras")}
+        self.outputs.lockstep_hold(epoch, now, stamps)
 
     def _anchor(self) -> None:
         self._wall0, self._sim0 = time.monotonic(), self.sim.time_ns

@@ -5,8 +5,10 @@ Thin shell around :class:`~star_sim_bridge.runner.SimRunner`: parameters, messag
 with star_msgs_py codecs and QoS, and clear throttled warnings for bad commands (the last
 valid command holds). Parameters: ``config_file`` (default config/sim.yaml) and, overriding
 it, ``task``, ``seed``, ``realtime``, ``render_width``/``render_height`` (0: native),
-``tactile_noise``; ``topics.<contract key with dots>`` renames a topic. The ``task`` and
-``seed`` parameters take effect on the next call of the reset service.
+``tactile_noise``, ``lockstep.enabled`` / ``lockstep.timeout_s`` (the sim waits for the policy
+node's permits; its sensor topics are then reliable, so no sample the policy waits for is
+lost); ``topics.<contract key with dots>`` renames a topic. The ``task`` and ``seed``
+parameters take effect on the next call of the reset service.
 """
 from __future__ import annotations
 
@@ -25,10 +27,11 @@ from star_msgs_py.episode_codec import EpisodeStatus, encode_episode_status
 from star_msgs_py.errors import ContractError
 from star_msgs_py.image_codec import camera_info, encode_image
 from star_msgs_py.joint_codec import decode_named_positions, encode_joint_state
+from star_msgs_py.lockstep_codec import SimHold, decode_permit, encode_hold
 from star_msgs_py.pose_codec import decode_pose, decode_twist, encode_pose
-from star_msgs_py.qos import qos_for
+from star_msgs_py.qos import qos_for, reliable
 from star_msgs_py.runtime import contract_publisher, node_main, service_parameter, topic_parameter
-from star_msgs_py.stamps import ns_to_stamp
+from star_msgs_py.stamps import ns_to_stamp, stamp_to_ns
 from star_msgs_py.tactile_codec import encode_tactile
 
 from .config import SimConfig
@@ -53,13 +56,22 @@ class SimNode(Node):
         width = self.declare_parameter("render_width", defaults.render.width or 0).value
         height = self.declare_parameter("render_height", defaults.render.height or 0).value
         noise = self.declare_parameter("tactile_noise", defaults.tactile_noise).value
+        lockstep = self.declare_parameter("lockstep.enabled", defaults.lockstep).value
+        lockstep_timeout = self.declare_parameter("lockstep.timeout_s",
+                                                  defaults.lockstep_timeout_s).value
         config = SimConfig.load(path, task=task, seed=seed, realtime=realtime,
-                                tactile_noise=noise,
+                                tactile_noise=noise, lockstep=lockstep,
+                                lockstep_timeout_s=lockstep_timeout,
                                 render={"width": width or None, "height": height or None})
-        self._pub = {key: contract_publisher(self, key) for key in (
-            "clock", "joint_states", "instruction", "episode/status",
-            *(f"{s}_arm/ee_pose" for s in SIDES), *(f"{s}_hand/tactile" for s in SIDES),
-            *(f"{c}/image" for c in CAMERAS), *(f"{c}/info" for c in CAMERAS))}
+        keys = ("clock", "joint_states", "instruction", "episode/status",
+                *(f"{s}_arm/ee_pose" for s in SIDES), *(f"{s}_hand/tactile" for s in SIDES),
+                *(f"{c}/image" for c in CAMERAS), *(f"{c}/info" for c in CAMERAS))
+        self._pub = {key: contract_publisher(self, key, reliable(qos_for(contract.topic(key)))
+                                             if lockstep and contract.topic(key).qos == "sensor"
+                                             else None) for key in keys}
+        if lockstep:
+            self._pub["lockstep/hold"] = contract_publisher(self, "lockstep/hold")
+            self._subscribe("lockstep/permit", self._on_permit)
         for side in SIDES:
             self._subscribe(f"{side}_arm/ee_command", lambda msg, s=side: self._on_ee_command(s, msg))
             self._subscribe(f"{side}_hand/joint_command",
@@ -74,6 +86,7 @@ class SimNode(Node):
         self.runner = SimRunner(config, self).start()
         self.get_logger().info(
             f"simulating task {config.task!r} seed {config.seed}, realtime={config.realtime}, "
+            f"{'lockstep, ' if config.lockstep else ''}"
             f"cameras at {'native size' if not width else f'{width}x{height}'}")
 
     def _topic_name(self, key: str) -> str:
@@ -81,8 +94,24 @@ class SimNode(Node):
 
     def _subscribe(self, key: str, callback) -> None:
         spec = contract.topic(key)
+        if spec.qos == "command" and spec.msg_type != "geometry_msgs/msg/Twist":
+            def handle(msg, inner=callback):     # lockstep: the stamp has arrived (and applied)
+                inner(msg)
+                if self.runner.lockstep is not None:
+                    self.runner.lockstep.command_arrived(key, stamp_to_ns(msg.header.stamp))
+            callback = handle
         self.create_subscription(contract.message_class(spec.msg_type), self._topic_name(key),
                                  callback, qos_for(spec))
+
+    def _on_permit(self, msg) -> None:
+        try:
+            permit = decode_permit(msg)
+        except ContractError as exc:
+            self.rejected["lockstep/permit"] += 1
+            self.get_logger().warning(f"lockstep permit rejected: {exc}",
+                                      throttle_duration_sec=_THROTTLE_S)
+            return
+        self.runner.lockstep.offer(permit)
 
     # -- commands ------------------------------------------------------------------------------
     def _on_ee_command(self, side: str, msg) -> None:
@@ -200,6 +229,13 @@ class SimNode(Node):
 
     def instruction(self, text: str) -> None:
         self._send("instruction", String(data=text))
+
+    def lockstep_hold(self, epoch_ns: int, time_ns: int, stamps: dict[str, int]) -> None:
+        keys = {"joint_states": ["joint_states"], "ee_pose": [f"{s}_arm/ee_pose" for s in SIDES],
+                "tactile": [f"{s}_hand/tactile" for s in SIDES],
+                "cameras": [f"{c}/image" for c in CAMERAS]}
+        self._send("lockstep/hold", encode_hold(SimHold(epoch_ns, time_ns, {
+            key: stamp for stream, stamp in stamps.items() for key in keys[stream]})))
 
     def warning(self, text: str) -> None:
         if self.context.ok():

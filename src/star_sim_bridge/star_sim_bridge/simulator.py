@@ -241,7 +241,7 @@ class Simulation:
 
     def detect(self) -> bool:
         """Run the subtask detectors on the current state; True when a subtask completed."""
-        return self.tracker.update(self.data)
+        return self.tracker.update(self.data, self.time_ns)
 
     def episode_status(self) -> EpisodeStatus:
         return self.tracker.status(self.time_ns)

@@ -7,7 +7,8 @@ steps. openpi-style replanning: a new chunk is wanted once ``replan_steps`` step
 one are due (minus the expected latency, so it arrives in time). With ``ensemble_decay`` set,
 every stored chunk that covers now votes, weighted ``exp(-m * i)`` with i = 0 the oldest
 (ACT's temporal ensembling); positions and joints average, quaternions average sign-aligned and
-renormalized.
+renormalized. A chunk counts only from its ``available_ns`` on (when it was delivered; in
+lockstep the request tick + the target computer's latency, however early it was computed here).
 """
 from __future__ import annotations
 
@@ -29,18 +30,21 @@ class ActionChunker:
         self.period_ns = 1e9 / rate_hz
         self.horizon, self.replan_steps = horizon, replan_steps
         self.ensemble_decay = ensemble_decay
-        self._chunks: deque[tuple[int, np.ndarray]] = deque(maxlen=max_chunks)
+        self._chunks: deque[tuple[int, np.ndarray, int]] = deque(maxlen=max_chunks)
 
     def clear(self) -> None:
         self._chunks.clear()
 
-    def add(self, chunk: np.ndarray, t0_ns: int) -> None:
+    def add(self, chunk: np.ndarray, t0_ns: int, available_ns: int | None = None) -> None:
+        """Store a chunk anchored at ``t0_ns``, used for ticks from ``available_ns`` (default
+        ``t0_ns``) on."""
         chunk = np.asarray(chunk, dtype=np.float32)
         if chunk.shape[0] != self.horizon:
             raise ValueError(f"a chunk has {self.horizon} steps, got {chunk.shape[0]}")
         while self._chunks and self.step(self._chunks[0][0], t0_ns) >= self.horizon:
             self._chunks.popleft()              # over before the new one starts
-        self._chunks.append((int(t0_ns), chunk))
+        self._chunks.append((int(t0_ns), chunk,
+                             int(t0_ns if available_ns is None else available_ns)))
 
     def step(self, t0_ns: int, now_ns: int) -> int:
         """The chunk step due at ``now_ns`` for a chunk anchored at ``t0_ns``."""
@@ -51,13 +55,13 @@ class ActionChunker:
         inference latency) has come."""
         if not self._chunks:
             return True
-        t0, _ = self._chunks[-1]
+        t0 = self._chunks[-1][0]
         return self.step(t0, now_ns + latency_ns) >= self.replan_steps
 
     def command(self, now_ns: int) -> np.ndarray | None:
         """The command for the tick at ``now_ns``; None when no chunk covers it."""
-        live = [(t0, c[k]) for t0, c in self._chunks
-                if 0 <= (k := self.step(t0, now_ns)) < self.horizon]
+        live = [(t0, c[k]) for t0, c, available in self._chunks
+                if available <= now_ns and 0 <= (k := self.step(t0, now_ns)) < self.horizon]
         if not live:
             return None
         if self.ensemble_decay is None:

@@ -71,6 +71,11 @@ class ObservationCache:
             if key == INSTRUCTION or stamp_ns >= self._not_before:
                 self._samples[key] = (int(stamp_ns), value)
 
+    def stamps(self) -> dict[str, int]:
+        """Header stamp of the newest sample held per stream."""
+        with self._lock:
+            return {k: t for k, (t, _) in self._samples.items()}
+
     def clear(self, before_ns: int) -> None:
         """Forget every sensor sample and refuse ones stamped before ``before_ns`` (a reset);
         the latched instruction stays. Snapshots taken before are now outdated (generation)."""

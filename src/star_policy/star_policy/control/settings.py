@@ -29,6 +29,15 @@ class InferenceSettings:
 
 
 @dataclass(frozen=True)
+class LockstepSettings:
+    """Lockstep evaluation (control/lockstep.py): the sim waits for this node."""
+
+    enabled: bool = False
+    latency_s: float = 0.1          # the target computer's observation -> chunk latency
+    timeout_s: float = 30.0         # announced samples missing this long: warn, go on
+
+
+@dataclass(frozen=True)
 class PolicySettings:
     rate_hz: float = 30.0
     replan_steps: int = 10
@@ -38,6 +47,7 @@ class PolicySettings:
     inference: InferenceSettings = field(default_factory=InferenceSettings)
     max_age_s: dict[str, float] = field(default_factory=lambda: dict.fromkeys(AGE_GROUPS, 0.2))
     limits: SafetyLimits = field(default_factory=SafetyLimits)
+    lockstep: LockstepSettings = field(default_factory=LockstepSettings)
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> "PolicySettings":
@@ -56,6 +66,8 @@ class PolicySettings:
             data["inference"] = InferenceSettings(**data["inference"])
         if "limits" in data:
             data["limits"] = SafetyLimits(**data["limits"])
+        if "lockstep" in data:
+            data["lockstep"] = LockstepSettings(**data["lockstep"])
         if "max_age_s" in data:
             ages = {k: float(v) for k, v in data["max_age_s"].items()}
             if set(ages) != set(AGE_GROUPS):

@@ -4,6 +4,15 @@
 
     star-eval --checkpoint runs/tiny/checkpoints/last --task multi_object_grasping \\
               --episodes 10 --seconds 12 --seed 1000 --report out/eval.json
+    star-eval --checkpoint ... --task all --video out/video --mcap out/failed
+
+Lockstep by default (``--no-lockstep``: the sim runs free): the sim waits for the policy node,
+whose chunks count as arriving ``--latency-s`` after their request in sim time, so a trial's
+outcome does not depend on this computer (:mod:`star_policy.control.lockstep`); the policy's
+sampling noise is seeded (``--noise-seed``). ``--task`` takes a comma-separated list or
+``all``; the report has SR and TCR per task. ``--video DIR``: one MP4 per trial and a PNG
+chart of SR/TCR per task; ``--mcap DIR``: the MCAP of every failed trial (``--keep-all-mcap``:
+of every trial).
 
 By default the sim node (``realtime:=false``: as fast as the CPU allows, everything on sim
 time) and the policy node run in this process on real DDS; ``--external`` evaluates a sim and a
@@ -30,27 +39,65 @@ from .metrics import summarize
 from .runner import TrialRunner
 
 
-def evaluate(checkpoint: str | None, *, task: str, seeds: Sequence[int], seconds: float,
-             external: bool = False, realtime: bool = False, render_size: int = 224,
-             policy_parameters: dict | None = None, log=print) -> dict:
-    """Run the trials and return the summary (``metrics.summarize``) plus the setup."""
+def evaluate(checkpoint: str | None, *, task: str | Sequence[str], seeds: Sequence[int],
+             seconds: float, external: bool = False, realtime: bool = False,
+             render_size: int = 224, policy_parameters: dict | None = None,
+             lockstep: bool = False, latency_s: float = 0.1, video_dir: Path | None = None,
+             chart: Path | None = None, mcap_dir: Path | None = None,
+             keep_all_mcap: bool = False, log=print) -> dict:
+    """Run the trials of every task and return the summary (``metrics.summarize``), the same
+    per task (``per_task``) and the setup."""
     from ..infer_node import PolicyNode
+    from .chart import write_chart
+    from .recording import TrialRecorder
+    from .video import TrialVideo
 
-    with SimSession(task=task, seed=seeds[0], realtime=realtime, render_size=render_size,
-                    launch_sim=not external) as session:
+    tasks = [task] if isinstance(task, str) else list(task)
+    policy_parameters = dict(policy_parameters or {})
+    if lockstep:
+        policy_parameters.update({"lockstep.enabled": True, "lockstep.latency_s": float(latency_s)})
+    with SimSession(task=tasks[0], seed=seeds[0], realtime=realtime, render_size=render_size,
+                    launch_sim=not external, lockstep=lockstep and not external) as session:
         policy = None
         if not external:
             params = [SIM_TIME, Parameter("checkpoint", value=str(checkpoint)),
                       Parameter("enabled", value=False)]
-            params += [Parameter(k, value=v) for k, v in (policy_parameters or {}).items()]
+            params += [Parameter(k, value=v) for k, v in policy_parameters.items()]
             policy = session.add(PolicyNode(context=session.context, parameter_overrides=params))
-        results = TrialRunner(session).run(task, seeds, seconds, log)
-        report = summarize(results)
+        observers = []
+        if video_dir is not None:
+            observers.append(session.add(TrialVideo(video_dir, context=session.context)))
+        if mcap_dir is not None:
+            observers.append(TrialRecorder(session, mcap_dir, keep_all_mcap))
+        runner = TrialRunner(session, lockstep=lockstep, observers=observers)
+        per_task = {t: runner.run(t, seeds, seconds, log) for t in tasks}
+        report = summarize([r for results in per_task.values() for r in results])
+        report["per_task"] = {t: {k: v for k, v in summarize(results).items() if k != "trials"}
+                              for t, results in per_task.items()}
         if policy is not None:
             report["policy"] = policy_summary(policy, checkpoint, policy_parameters)
+        if lockstep and session.sim is not None:
+            report["lockstep_sim_timeouts"] = session.sim.runner.lockstep.timeouts
     report["setup"] = {"seconds": seconds, "seeds": list(seeds), "realtime": realtime,
-                       "render_size": render_size, "external": external}
+                       "render_size": render_size, "external": external, "lockstep": lockstep,
+                       "latency_s": latency_s if lockstep else None}
+    chart = chart or (Path(video_dir) / "sr_tcr.png" if video_dir is not None else None)
+    if chart is not None:
+        report["chart"] = str(write_chart(report["per_task"], chart,
+                                          f"{checkpoint or 'external policy'}"))
     return report
+
+
+def task_list(text: str) -> list[str]:
+    """``--task``: one task, a comma-separated list, or ``all`` (every config/tasks file)."""
+    from star_sim_bridge.tasks.spec import available_tasks
+
+    known = available_tasks()
+    tasks = known if text == "all" else [t.strip() for t in text.split(",") if t.strip()]
+    unknown = [t for t in tasks if t not in known]
+    if unknown or not tasks:
+        raise ValueError(f"unknown task(s) {unknown or text!r}; known: {', '.join(known)}")
+    return tasks
 
 
 def policy_summary(policy, checkpoint, parameters: dict | None) -> dict:
@@ -86,6 +133,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--replan-steps", type=int, help="policy node parameter replan_steps")
     parser.add_argument("--temporal-ensemble", action="store_true",
                         help="policy node parameter temporal_ensemble")
+    parser.add_argument("--lockstep", action=argparse.BooleanOptionalAction, default=True,
+                        help="the sim waits for the policy (default; --no-lockstep: it runs free)")
+    parser.add_argument("--latency-s", type=float, default=0.1,
+                        help="lockstep: sim time from a chunk's request to its use (0.1)")
+    parser.add_argument("--noise-seed", type=int, default=0,
+                        help="policy node inference.seed (0; -1: random sampling noise)")
+    parser.add_argument("--video", type=Path, metavar="DIR",
+                        help="write one MP4 per trial and the SR/TCR chart (sr_tcr.png) here")
+    parser.add_argument("--chart", type=Path, help="write the SR/TCR chart PNG here")
+    parser.add_argument("--mcap", type=Path, metavar="DIR",
+                        help="record every trial; keep the MCAP of the failed ones here")
+    parser.add_argument("--keep-all-mcap", action="store_true",
+                        help="with --mcap: keep successful trials' MCAPs too")
     args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
     if args.replay is not None:
         return _replay_main(parser, args)
@@ -100,13 +160,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         params["replan_steps"] = args.replan_steps
     if args.temporal_ensemble:
         params["temporal_ensemble"] = True
+    params["inference.seed"] = args.noise_seed
+    try:
+        tasks = task_list(args.task)
+    except ValueError as exc:
+        parser.error(str(exc))
     if not args.external:
         force_localhost_discovery()
         claim_domain_id()
-    report = evaluate(args.checkpoint, task=args.task,
+    report = evaluate(args.checkpoint, task=tasks,
                       seeds=list(range(args.seed, args.seed + args.episodes)),
                       seconds=args.seconds, external=args.external, realtime=args.realtime,
-                      render_size=args.render_size, policy_parameters=params)
+                      render_size=args.render_size, policy_parameters=params,
+                      lockstep=args.lockstep, latency_s=args.latency_s, video_dir=args.video,
+                      chart=args.chart, mcap_dir=args.mcap, keep_all_mcap=args.keep_all_mcap)
+    for name, summary in report["per_task"].items():
+        print(f"[eval] {name}: {summary['episodes']} trials, SR {summary['success_rate']:.2f}, "
+              f"TCR {summary['task_completion_rate']:.3f}")
     print(f"[eval] {report['episodes']} trials of {', '.join(report['tasks'])}: "
           f"SR {report['success_rate']:.2f}, TCR {report['task_completion_rate']:.3f}; "
           f"per subtask {json.dumps({k: round(v, 2) for k, v in report['subtask_completion_rates'].items()})}")

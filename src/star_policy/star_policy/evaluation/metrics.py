@@ -8,7 +8,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from star_msgs_py.episode_codec import EpisodeStatus
 
@@ -21,6 +21,7 @@ class EpisodeResult:
     sim_s: float                 # simulated seconds the policy acted
     wall_s: float
     commands: int                # ee_command messages of one arm seen during the episode
+    extra: dict = field(default_factory=dict)   # what observers recorded (video, mcap paths)
 
     @property
     def command_rate_hz(self) -> float:
@@ -33,7 +34,7 @@ class EpisodeResult:
                 "task_completion_rate": s.task_completion_rate,
                 "subtasks": dict(zip(s.subtasks, s.completed)), "sim_s": round(self.sim_s, 3),
                 "wall_s": round(self.wall_s, 3), "commands": self.commands,
-                "command_rate_hz": round(self.command_rate_hz, 2)}
+                "command_rate_hz": round(self.command_rate_hz, 2), **self.extra}
 
 
 def summarize(results: Sequence[EpisodeResult]) -> dict:

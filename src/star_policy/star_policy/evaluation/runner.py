@@ -5,6 +5,12 @@ the trial's seed (``/sim/reset``), the policy is enabled again (it starts afresh
 observations taken after the reset), and the trial runs for ``seconds`` of sim time or until
 the episode status reports success. The outcome is the sim's final episode status; the commands
 the policy sent are counted on ``ee_command``.
+
+``lockstep=True`` (the sim waits for the policy): a trial lasts exactly ``seconds`` from the
+episode start, and its outcome is the episode status as of that sim time (the sim stamps when
+each subtask completed), however far the sim ran on before the policy was disabled. Observers
+(``begin(task, seed, episode_start_ns)`` before the policy is enabled, ``end(result) -> dict``
+after it is disabled, merged into the trial's report) record videos and MCAPs.
 """
 from __future__ import annotations
 
@@ -27,8 +33,9 @@ class TrialRunner:
     """Runs trials with the policy node named ``policy_node`` on the session's DDS domain."""
 
     def __init__(self, session: SimSession, policy_node: str = POLICY_NODE_NAME,
-                 timeout_s: float = 120.0):
+                 timeout_s: float = 120.0, *, lockstep: bool = False, observers: Sequence = ()):
         self.session, self.timeout_s = session, timeout_s
+        self.lockstep, self.observers = lockstep, list(observers)
         self._policy = AsyncParameterClient(session.probe, policy_node)
         self._commands = 0
         self._lock = threading.Lock()
@@ -51,24 +58,36 @@ class TrialRunner:
     def trial(self, task: str, seed: int, seconds: float) -> EpisodeResult:
         self.enable(False)
         start = self.session.reset(task, seed, self.timeout_s)
+        for observer in self.observers:
+            observer.begin(task, seed, start.episode_start_ns)
         with self._lock:
             self._commands = 0
         wall = time.monotonic()
         self.enable(True)
-        t0 = self.session.now_ns()
+        t0 = start.episode_start_ns if self.lockstep else self.session.now_ns()
         end = t0 + int(seconds * 1e9)
-        wait_for(lambda: self.session.now_ns() >= end or self._won(start.episode_start_ns),
+        wait_for(lambda: self._over(start.episode_start_ns, end),
                  self.timeout_s + seconds * 20, f"{seconds:g} s of sim time")
         self.enable(False)
         status = self.session.status
+        if self.lockstep:
+            status = status.as_of(end)
         with self._lock:
             commands = self._commands
-        return EpisodeResult(status, (self.session.now_ns() - t0) / 1e9, time.monotonic() - wall,
-                             commands)
+        sim_ns = (min(self.session.now_ns(), end) if self.lockstep else self.session.now_ns()) - t0
+        result = EpisodeResult(status, sim_ns / 1e9, time.monotonic() - wall, commands)
+        for observer in self.observers:
+            result.extra.update(observer.end(result) or {})
+        return result
 
-    def _won(self, episode_start_ns: int) -> bool:
+    def _over(self, episode_start_ns: int, end_ns: int) -> bool:
+        """The trial is over: success, or its sim time is up (lockstep: and a status stamped at
+        or after the end has arrived, so the status as of the end is known)."""
         status = self.session.status
-        return status.episode_start_ns == episode_start_ns and status.success
+        ours = status is not None and status.episode_start_ns == episode_start_ns
+        if self.lockstep:
+            return ours and (status.as_of(end_ns).success or status.stamp_ns >= end_ns)
+        return self.session.now_ns() >= end_ns or (ours and status.success)
 
     def run(self, task: str, seeds: Sequence[int], seconds: float,
             log: Callable[[str], None] = print) -> list[EpisodeResult]:

@@ -23,14 +23,17 @@ class EpisodeTracker:
         self.seed = 0
         self.start_ns = 0
         self.completed = [False] * len(spec.subtasks)
+        self.completed_ns = [-1] * len(spec.subtasks)
 
     def start(self, data: mujoco.MjData, seed: int, start_ns: int) -> None:
         self.query.start_episode(data)
         self.seed, self.start_ns = seed, start_ns
         self.completed = [False] * len(self.spec.subtasks)
+        self.completed_ns = [-1] * len(self.spec.subtasks)
 
-    def update(self, data: mujoco.MjData) -> bool:
-        """Check the not yet completed subtasks; True when one completed now."""
+    def update(self, data: mujoco.MjData, now_ns: int = 0) -> bool:
+        """Check the not yet completed subtasks (at sim time ``now_ns``); True when one
+        completed now."""
         self.query.update(data)
         changed = False
         for i, subtask in enumerate(self.spec.subtasks):
@@ -41,6 +44,7 @@ class EpisodeTracker:
             condition = {k: v for k, v in subtask.items() if k != "name"}
             if evaluate(self.query, condition):
                 self.completed[i] = changed = True
+                self.completed_ns[i] = int(now_ns)
         return changed
 
     @property
@@ -51,4 +55,4 @@ class EpisodeTracker:
         return EpisodeStatus(task=self.spec.name, seed=self.seed,
                              subtasks=self.spec.subtask_names, completed=tuple(self.completed),
                              success=self.success, episode_start_ns=self.start_ns,
-                             stamp_ns=stamp_ns)
+                             stamp_ns=stamp_ns, completed_ns=tuple(self.completed_ns))
