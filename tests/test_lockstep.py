@@ -85,7 +85,7 @@ def test_lockstep_trials_repeat_command_for_command(tmp_path):
     seconds = 1.0
     with SimSession(task=TASK, seed=3, render_size=64, lockstep=True) as session:
         log = CommandLog(session.probe)
-        lockstep_policy(session, ckpt)
+        policy = lockstep_policy(session, ckpt)
         runner = TrialRunner(session, lockstep=True)
         streams, results = [], []
         for seed in (3, 4, 3):
@@ -93,6 +93,9 @@ def test_lockstep_trials_repeat_command_for_command(tmp_path):
             start = result.status.episode_start_ns
             streams.append(log.stream(start, start + int(seconds * 1e9)))
             results.append(result)
+        used = [t.first_command_ns - t.snapshot_ns for t in policy.controller.timings
+                if t.first_command_ns is not None]
+    assert len(used) >= 9 and set(used) == {int(LATENCY_S * 1e9)}   # each chunk from T + latency
     first, _, again = streams                  # seed 4 between: a reset mid-chunk, other scene
     assert [r.status.sequence for r in results] == ["00000000"] * 3
     assert len(first) > 4 * 20                                  # four topics, ~25 ticks each

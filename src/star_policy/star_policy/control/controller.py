@@ -129,6 +129,6 @@ class PolicyController:
             self.counts["limited_ticks"] += int(limited)
             self.counts["commands"] += 1
             self._sent = command
-            if self._unsent is not None:
+            if self._unsent is not None and now_ns >= self._unsent.delivered_ns:
                 self._unsent.first_command_ns, self._unsent = now_ns, None
             return Tick(command.copy(), None, limited)
