@@ -21,7 +21,7 @@ from star_msgs_py.stamps import stamp_to_ns
 from star_policy.evaluation import cli as eval_cli
 from star_policy.evaluation.runner import TrialRunner
 from star_policy.infer_node import PolicyNode
-from star_policy.simulation import SIM_TIME, SimSession, wait_for
+from star_policy.simulation import SIM_TIME, SimSession
 from star_sim_bridge.lockstep import LockstepGate
 
 TASK = "multi_object_grasping"
