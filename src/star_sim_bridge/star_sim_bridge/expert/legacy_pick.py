@@ -20,8 +20,8 @@ from star_msgs_py.contract import SIDES
 from star_msgs_py.paths import config_path
 from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, RobotVector, check_vector, pack
 
-from .tasks.initial_state import object_poses
-from .tasks.spec import TaskSpec
+from ..tasks.initial_state import object_poses
+from ..tasks.spec import TaskSpec
 
 _MIRROR = np.diag([1.0, -1.0, 1.0])   # left <-> right through the x-z plane of base_link
 

@@ -1,0 +1,119 @@
+"""A scripted expert as a sequence of phases played against the measured robot (no ROS).
+
+Each :class:`Phase` moves the commanded 64-dim absolute action from where the previous phase
+left it to the phase's targets on a minimum-jerk profile (orientations by slerp) over
+``duration_s``, then holds until its ``until`` condition on the observation holds (or
+``timeout_s`` passes; a timed-out condition fails the script, so the expert never plays on
+from a state it did not reach). A phase's ``react`` hook may change the command on every tick
+from what the robot senses (e.g. tighten a grip until the fingertips feel the object).
+Targets name parts of the action: ``<side>_ee`` (7,) pose in base_link, ``<side>_hand`` (10,).
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from star_msgs_py import rotations
+from star_msgs_py.contract import SIDES
+from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, check_vector
+
+PARTS = {f"{side}_{part}": (EE_SLICES if part == "ee" else HAND_SLICES)[side]
+         for side in SIDES for part in ("ee", "hand")}
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the expert senses at one tick: time since the script started, the measured state
+    (64,) (both EE poses, hand joints), and each hand's taxel forces (268,) in newtons."""
+
+    time_s: float
+    state: np.ndarray
+    tactile: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+Condition = Callable[[Observation], bool]
+React = Callable[[Observation, np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class Phase:
+    name: str
+    duration_s: float
+    targets: dict[str, np.ndarray] = field(default_factory=dict)
+    until: Condition | None = None
+    timeout_s: float = 0.0
+    react: React | None = None
+
+
+def minimum_jerk(s: float) -> float:
+    """0 -> 1 over s in [0, 1] with zero velocity and acceleration at both ends."""
+    s = min(max(s, 0.0), 1.0)
+    return s ** 3 * (10.0 - 15.0 * s + 6.0 * s * s)
+
+
+def blend(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
+    """Action ``a`` -> ``b`` at fraction ``s``: linear, EE quaternions by slerp."""
+    out = a + s * (b - a)
+    for side in SIDES:
+        quat = slice(EE_SLICES[side].start + 3, EE_SLICES[side].stop)
+        out[quat] = rotations.slerp(a[quat], b[quat], s)
+    return out
+
+
+class ScriptFailed(RuntimeError):
+    """A phase's condition did not hold within its timeout."""
+
+
+class Script:
+    """Plays phases from ``start`` (64,): call :meth:`action` once per control tick."""
+
+    def __init__(self, start: np.ndarray, phases: list[Phase]):
+        unknown = {k for p in phases for k in p.targets} - set(PARTS)
+        if unknown:
+            raise ValueError(f"unknown script targets {sorted(unknown)}; known: {sorted(PARTS)}")
+        self.phases = phases
+        self.command = check_vector(start, what="script start").astype(np.float64).copy()
+        self.index = 0
+        self.failure: str | None = None
+        self._from = self.command.copy()
+        self._goal = self._goal_of(0)
+        self._t0 = 0.0
+
+    @property
+    def done(self) -> bool:
+        return self.index >= len(self.phases) or self.failure is not None
+
+    @property
+    def phase(self) -> str:
+        return "done" if self.done else self.phases[self.index].name
+
+    @property
+    def nominal_duration_s(self) -> float:
+        return sum(p.duration_s for p in self.phases)
+
+    def _goal_of(self, index: int) -> np.ndarray:
+        goal = self.command.copy()
+        if index < len(self.phases):
+            for key, value in self.phases[index].targets.items():
+                goal[PARTS[key]] = value
+        return goal
+
+    def action(self, obs: Observation) -> np.ndarray:
+        """The command (64,) float32 for this tick; holds the last one once done."""
+        while not self.done:
+            phase = self.phases[self.index]
+            elapsed = obs.time_s - self._t0
+            self.command = blend(self._from, self._goal,
+                                 minimum_jerk(elapsed / phase.duration_s if phase.duration_s > 0 else 1.0))
+            if phase.react is not None:
+                self.command = np.asarray(phase.react(obs, self.command), dtype=np.float64)
+            moving = elapsed < phase.duration_s
+            if moving or (phase.until is not None and not phase.until(obs)):
+                if not moving and elapsed > phase.duration_s + phase.timeout_s:
+                    self.failure = f"phase {phase.name!r}: condition not met within {phase.timeout_s:g} s"
+                break
+            self.index += 1
+            self._from, self._goal, self._t0 = self.command.copy(), self._goal_of(self.index), obs.time_s
+        return self.command.astype(np.float32)
