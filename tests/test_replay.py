@@ -1,6 +1,7 @@
-"""Exactness of the data path, offline: a recorded sim episode exported, looked up by time since
-its episode start, made relative to an observation's state, normalized and unnormalized, made
-absolute and executed by the policy node's controller gives back the recorded actions."""
+"""Exactness of the data path, offline: a recorded sim episode exported, looked up by the
+observation's time since its episode start, made relative to the observation's state,
+normalized and unnormalized, made absolute and executed by the policy node's controller gives
+back the recorded actions, each at its frame's time."""
 import json
 
 import h5py
@@ -47,7 +48,8 @@ def dataset(tmp_path_factory):
     with h5py.File(result.path) as h5:
         ticks, action, state = (h5[layout.TIMESTAMPS][:], h5[layout.ACTION][:],
                                 h5[layout.STATE][:])
-    return root / "dataset", ticks, action, state
+        camera = h5[layout.source_stamp_key("head_camera/image")][:]
+    return root / "dataset", ticks, action, state, camera
 
 
 def same_actions(got, want, atol=2e-5):
@@ -76,31 +78,33 @@ def other_state(state):
     return s
 
 
-def test_the_frame_in_force_is_found_exactly_by_time_since_episode_start(dataset):
-    path, ticks, _, _ = dataset
+def test_an_observation_finds_exactly_the_frame_built_from_it(dataset):
+    """Frame k holds the camera image stamped camera[k]: an observation with that image is
+    looked up by its time since episode start and finds frame k, whatever its other streams."""
+    path, ticks, _, _, camera = dataset
     episode = ReplayPolicy(path).episodes[(TASK, SEED)]
     assert episode.origin.episode_start_ns == EPISODE_START
-    elapsed = ticks - EPISODE_START
+    assert np.all(np.diff(camera) > 0)                     # one new image per frame
     for k in range(len(ticks)):
-        assert episode.frame_at(int(elapsed[k])) == k
-        assert episode.frame_at(int(elapsed[k]) + int(PERIOD) - 1) == k
+        assert episode.frame_of(int(camera[k] - EPISODE_START)) == k
+        assert episode.frame_of(int(ticks[k] - EPISODE_START)) == k
         if k:
-            assert episode.frame_at(int(elapsed[k]) - 1) == k - 1
-    assert episode.frame_at(0) == 0                        # before the recording: its first frame
-    assert episode.frame_at(int(elapsed[-1]) + 10 * NS) == len(ticks) - 1
-    assert episode.end_s == pytest.approx(elapsed[-1] / 1e9)
+            assert episode.frame_of(int(ticks[k - 1] - EPISODE_START) + 1) == k
+    assert episode.frame_of(0) == 0                        # before the recording: its first frame
+    assert episode.frame_of(int(ticks[-1] - EPISODE_START) + 10 * NS) == len(ticks) - 1
+    assert episode.end_s == pytest.approx((ticks[-1] - EPISODE_START) / 1e9)
 
 
 def test_replayed_chunks_give_back_the_recorded_actions(dataset):
     """export -> relative to the observation's state -> normalize -> unnormalize -> absolute."""
-    path, ticks, action, state = dataset
+    path, ticks, action, state, camera = dataset
     replay = ReplayPolicy(path)
     later = 40 * NS                                        # the replay's episode starts later
     replay.start_episode(TASK, SEED, EPISODE_START + later)
     stats = dataset_norm_stats(path)
     for k in (0, 1, 17, len(ticks) - 30, len(ticks) - 1):
         observed = other_state(state[k])
-        chunk = replay.chunk(int(ticks[k]) + later + int(PERIOD) // 2, observed)
+        chunk = replay.chunk(int(camera[k]) + later, observed)
         assert chunk.shape == (ACTION_HORIZON, 64) and not chunk[:, 34:].any()
         same_actions(to_absolute(chunk, observed), padded(action, k))
         # the chunk is the normalized training target, unnormalized
@@ -110,9 +114,10 @@ def test_replayed_chunks_give_back_the_recorded_actions(dataset):
 
 
 def test_the_controller_executes_the_replayed_chunk_at_the_recorded_times(dataset):
-    """Chunk anchoring and latency skipping: an observation at frame k's time answered 4 periods
-    later commands frame k + 4's action at once, then one recorded frame per tick."""
-    path, ticks, action, state = dataset
+    """Chunk anchoring and latency skipping: a chunk starts at its observation's time (its camera
+    frame), not when the snapshot was taken (25 ms later); answered 4 periods after the image,
+    frame k + 4's action goes out at once, then one recorded frame per tick."""
+    path, _, action, state, camera = dataset
     replay = ReplayPolicy(path)
     replay.start_episode(TASK, SEED, EPISODE_START)
     keys = stream_keys(tuple(CAMERAS), True)
@@ -120,27 +125,27 @@ def test_the_controller_executes_the_replayed_chunk_at_the_recorded_times(datase
     free = SafetyLimits(max_ee_step_m=10.0, max_ee_step_rad=10.0, max_joint_step_rad=10.0,
                         max_chunk_offset_m=10.0, max_chunk_joint_offset_rad=10.0)
     controller = PolicyController(cache, ActionChunker(30.0, ACTION_HORIZON, 10), free)
-    k, t0 = 12, int(ticks[12])
-    observed = other_state(state[k])
+    k = 12
+    image, observed = int(camera[k]), other_state(state[k])
     for key in keys:                                       # the robot as the node would see it
-        cache.put(key, t0 - 5_000_000, {
+        cache.put(key, image + (3_000_000 if key == "joint_states" else 0), {
             "joint_states": {"left": observed[14:24], "right": observed[24:34]},
             "left_arm/ee_pose": observed[0:7], "right_arm/ee_pose": observed[7:14],
             "instruction": "pick"}.get(key, np.zeros((8, 8, 3), np.uint8) if "image" in key
                                        else np.zeros(268, np.float32)))
-    snapshot = controller.request(t0)
-    assert isinstance(snapshot, Snapshot) and snapshot.time_ns == t0
+    snapshot = controller.request(image + 25_000_000)
+    assert isinstance(snapshot, Snapshot) and snapshot.observed_ns == image
     np.testing.assert_allclose(snapshot.state, observed, atol=1e-6)
-    assert controller.deliver(replay.chunk(t0, snapshot.state), snapshot,
-                              t0 + 4 * int(PERIOD)) is None
+    assert controller.deliver(replay.chunk(snapshot.observed_ns, snapshot.state), snapshot,
+                              image + 4 * int(PERIOD)) is None
     for step in range(4, 30):
-        tick = controller.tick(t0 + round(step * PERIOD) + 1000)   # the node's timer phase
+        tick = controller.tick(image + round(step * PERIOD) + 1_000_000)   # the timer's phase
         assert tick.hold is None
         same_actions(tick.command, action[k + step])
 
 
 def test_replay_refuses_clearly_without_an_episode_or_its_seed(dataset, tmp_path):
-    path, ticks, _, state = dataset
+    path, ticks, _, state, _ = dataset
     replay = ReplayPolicy(path)
     with pytest.raises(ReplayError, match="no episode status"):
         replay.chunk(int(ticks[0]), state[0])
@@ -154,7 +159,7 @@ def test_replay_refuses_clearly_without_an_episode_or_its_seed(dataset, tmp_path
 
 
 def test_replay_trials_come_from_the_dataset_with_the_recorded_outcome(dataset):
-    path, ticks, _, _ = dataset
+    path, ticks, _, _, _ = dataset
     [trial] = replay_trials(path)
     assert (trial.task, trial.seed, trial.expected) == (TASK, SEED, "10")
     assert trial.seconds == pytest.approx((ticks[-1] - EPISODE_START) / 1e9)

@@ -178,7 +178,7 @@ class PolicyNode(Node):
     # -- inference ------------------------------------------------------------------------------
     def _infer(self, snapshot: Snapshot):
         if self.replay is not None:
-            return self.replay.chunk(snapshot.time_ns, snapshot.state)
+            return self.replay.chunk(snapshot.observed_ns, snapshot.state)
         observation = snapshot.observation
         seed = self.settings.inference.seed
         self._chunks += 1

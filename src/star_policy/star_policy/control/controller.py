@@ -3,7 +3,8 @@
 :class:`PolicyController` ties an :class:`ObservationCache`, an :class:`ActionChunker` and a
 :class:`StepLimiter` together. The inference worker asks :meth:`request` for a snapshot when a
 chunk is wanted, runs the model, and hands the relative chunk to :meth:`deliver`, which refuses
-bad ones and turns good ones absolute (``vectors.to_absolute`` with the snapshot's state). The
+bad ones and turns good ones absolute (``vectors.to_absolute`` with the snapshot's state),
+anchored at the observation's time (``Snapshot.observed_ns``: its camera frames). The
 node's timer calls :meth:`tick` at the control rate. Holding means repeating the last command
 sent (nothing is sent before the first one); every hold and refusal has a reason the node logs
 (throttled) and counts.
@@ -94,7 +95,8 @@ class PolicyController:
             self.latency_ns = (0.8 * self.latency_ns + 0.2 * latency if self.counts["chunks"]
                                else latency)
             self.counts["chunks"] += 1
-            self.chunker.add(to_absolute(relative, snapshot.state), snapshot.time_ns, int(done_ns))
+            self.chunker.add(to_absolute(relative, snapshot.state), snapshot.observed_ns,
+                             int(done_ns))
             newest = max(t for k, t in snapshot.stamps_ns.items() if k != "instruction")
             self._unsent = ChunkTiming(newest, snapshot.time_ns, int(done_ns))
             self.timings.append(self._unsent)

@@ -42,6 +42,15 @@ class Snapshot:
     generation: int            # ObservationCache.generation when taken
     stamps_ns: dict[str, int]  # header stamp of each sample used (the instruction's: receipt)
 
+    @property
+    def observed_ns(self) -> int:
+        """When the scene it shows was sampled: the stamp of its newest camera image (``time_ns``
+        if that is earlier, or without cameras). A chunk starts here: a demonstration's frame
+        pairs an observation with the command given right after it was sampled, not with one
+        given a sample period later, when a policy happened to look."""
+        images = [t for k, t in self.stamps_ns.items() if k.endswith("/image")]
+        return min(self.time_ns, max(images)) if images else self.time_ns
+
 
 class ObservationCache:
     """Thread-safe newest samples per stream key; ``max_age_s`` per key (the instruction has none).

@@ -3,13 +3,14 @@ episode, for proving the data path exact (``star-eval --replay``, the policy nod
 ``replay_dataset`` parameter).
 
 An exported sim episode knows its task, seed and episode start (``star_teleop.dataset.sim_origin``).
-Given the episode being run (from ``/star/episode_status``) and an observation (the time its
-chunk is anchored at, the state it was taken at), the replay policy takes the dataset episode of
-that task and seed, the frame in force at the observation's time since episode start (the last
-frame whose tick is at or before it, the export's as-of rule), the recorded absolute actions
-from that frame on exactly as training does (``training.data.absolute_chunk``), makes them
-relative to the observation's state (``vectors.to_relative``), and passes them through the
-dataset's normalization and back as a checkpoint's model output would be. The node then does
+Given the episode being run (from ``/star/episode_status``) and an observation (when it was
+sampled, ``Snapshot.observed_ns``, and the state it shows), the replay policy takes the dataset
+episode of that task and seed, the frame built from that observation (the first whose tick is at
+or after the observation's time since episode start: the export takes each sample at the next
+tick, half a period later), the recorded absolute actions from that frame on exactly as
+training does (``training.data.absolute_chunk``), makes them relative to the observation's state
+(``vectors.to_relative``), and passes them through the dataset's normalization and back as a
+checkpoint's model output would be. The node then does
 what it does with any chunk: ``to_absolute``, chunk execution with latency skipping, safety.
 In closed loop in the sim, the robot should then do what the expert did: any other outcome is
 a bug in the path from recording to command.
@@ -44,10 +45,12 @@ class ReplayEpisode:
     elapsed_ns: np.ndarray       # (T,) int64 tick - episode start
     action: np.ndarray           # (T, 64) absolute
 
-    def frame_at(self, elapsed_ns: int) -> int:
-        """The frame in force ``elapsed_ns`` after episode start: the last whose tick is at or
-        before it; the first one before the recording began."""
-        return max(int(np.searchsorted(self.elapsed_ns, elapsed_ns, side="right")) - 1, 0)
+    def frame_of(self, observed_ns: int) -> int:
+        """The frame an observation sampled ``observed_ns`` after episode start became: the
+        first whose tick is at or after it (the first frame before the recording began, the
+        last after it ended)."""
+        return min(int(np.searchsorted(self.elapsed_ns, observed_ns, side="left")),
+                   len(self.elapsed_ns) - 1)
 
     @property
     def end_s(self) -> float:
@@ -87,9 +90,9 @@ class ReplayPolicy:
         """The sim episode now running (from its episode status)."""
         self._running = (str(task), int(seed), int(episode_start_ns))
 
-    def chunk(self, time_ns: int, state: np.ndarray) -> np.ndarray:
-        """The (H, 64) relative chunk for an observation at ``time_ns`` (the chunk's anchor, node
-        clock = sim time) taken at ``state``; raises ReplayError when there is none."""
+    def chunk(self, observed_ns: int, state: np.ndarray) -> np.ndarray:
+        """The (H, 64) relative chunk for an observation sampled at ``observed_ns`` (sim time)
+        showing ``state``; raises ReplayError when there is none."""
         running = self._running
         if running is None:
             raise ReplayError("no episode status received yet: which episode to replay is unknown")
@@ -97,10 +100,10 @@ class ReplayPolicy:
         episode = self.episodes.get((task, seed))
         if episode is None:
             raise ReplayError(f"{self.dataset_dir} has no episode of {task} seed {seed}")
-        if time_ns < start_ns:
-            raise ReplayError(f"observation at {time_ns} ns precedes the episode's start "
+        if observed_ns < start_ns:
+            raise ReplayError(f"observation at {observed_ns} ns precedes the episode's start "
                               f"({start_ns} ns)")
-        absolute, _ = absolute_chunk(episode.action, episode.frame_at(time_ns - start_ns),
+        absolute, _ = absolute_chunk(episode.action, episode.frame_of(observed_ns - start_ns),
                                      self.horizon)
         relative = to_relative(absolute, state)
         stats, mode = self.norm_stats.action, self.norm_stats.mode

@@ -210,7 +210,9 @@ def _replay_main(parser: argparse.ArgumentParser, args: argparse.Namespace) -> i
     if args.temporal_ensemble:
         params["temporal_ensemble"] = True
     report = evaluate_replay(args.replay, trials, realtime=args.realtime,
-                             render_size=args.render_size, policy_parameters=params)
+                             render_size=args.render_size, policy_parameters=params,
+                             lockstep=args.lockstep, latency_s=args.latency_s,
+                             video_dir=args.video, mcap_dir=args.mcap)
     replay = report["replay"]
     print(f"[eval] replay of {args.replay}: {replay['agreeing']} of {replay['trials']} trials "
           f"reached the recorded subtask sequence ({100 * replay['agreement']:.0f} %); SR "
