@@ -18,7 +18,8 @@ An episode file (every array has the frame axis first; frame k is tick ``timesta
     source_stamp_ns/<stream key>          (T,)  int64   stamp of the sample each frame used
 
 File attributes: format, format_version, episode, rate_hz, task, operator, outcome,
-instruction (the episode's last), source (the MCAP file), state_dim_names (JSON).
+instruction (the episode's last), source (the MCAP file), state_dim_names (JSON); a recording of
+the sim also sim_task, seed, episode_start_ns, subtasks (JSON), subtask_sequence (``sim_origin``).
 """
 from __future__ import annotations
 
