@@ -1,5 +1,6 @@
 """Demonstrations and closed-loop evaluation in the sim: the scripted expert's plan, the
 collection pipeline (sim -> expert -> recorder -> export) and SR/TCR from real episode status."""
+import dataclasses
 import json
 import threading
 
@@ -18,6 +19,7 @@ from star_policy.infer_node import PolicyNode
 from star_policy.simulation import SIM_TIME, SimSession, wait_for
 from star_sim_bridge.config import SimConfig
 from star_sim_bridge.expert import NoExpertError, plan_episode
+from star_sim_bridge.expert.rollout import observe, rollout
 from star_sim_bridge.simulator import Simulation
 from star_sim_bridge.tasks.spec import load_task
 from star_teleop.dataset.reader import episode_paths, open_episode
@@ -25,30 +27,14 @@ from star_teleop.dataset.reader import episode_paths, open_episode
 TASK = "multi_object_grasping"
 
 
-def measured_state(sim: Simulation) -> np.ndarray:
-    q, _ = sim.joint_state()
-    index = {n: i for i, n in enumerate(sim.joint_names)}
-    return pack(RobotVector(sim.ee_pose("left"), sim.ee_pose("right"),
-                            *(q[[index[n] for n in hand_joint_names(s)]] for s in SIDES)))
-
-
 def test_expert_plan_grasps_the_can_and_drops_it_in_the_trash_can():
     sim = Simulation(SimConfig.load(None, task=TASK, seed=0, realtime=False, tactile_noise=False,
                                     render={"width": 64, "height": 64}))
-    plan = plan_episode(sim.task, 0, measured_state(sim))
-    steps_per_command = 17                                        # ~30 Hz of 2 ms steps
-    for i in range(int(plan.duration_s / 0.002) + 250):
-        if i % steps_per_command == 0:
-            action = plan.action(i * 0.002)
-            for side in SIDES:
-                sim.command_ee(side, action[EE_SLICES[side]])
-                sim.command_hand(side, hand_joint_names(side), action[HAND_SLICES[side]])
-            sim.detect()
-        sim.step(sense=i % steps_per_command == 0)
-    assert sim.episode_status().sequence == "01010000"           # left_grasp_2, left_dispose_2
-    np.testing.assert_allclose(plan.action(plan.duration_s + 5.0), plan.waypoints[-1].vector)
-    with pytest.raises(NoExpertError, match="earbud_flipping"):
-        plan_episode(load_task("earbud_flipping"), 0, measured_state(sim))
+    expert = plan_episode(sim.task, 0, observe(sim, 0.0))
+    status = rollout(sim, expert.action, 15.0, done=lambda: expert.done)
+    assert expert.done and status.sequence == "01010000"           # left_grasp_2, left_dispose_2
+    with pytest.raises(NoExpertError, match="no scripted expert for task 'no_expert'"):
+        plan_episode(dataclasses.replace(sim.task, name="no_expert"), 0, observe(sim, 0.0))
 
 
 def test_collect_records_and_exports_expert_episodes(tmp_path):

@@ -135,6 +135,10 @@ def _build_topics() -> dict[str, TopicSpec]:
     topics["episode/status"] = TopicSpec(
         "/star/episode_status", "diagnostic_msgs/msg/DiagnosticArray", "latched", 10.0,
         "sim episode: task, seed, subtasks done, success (star_msgs_py.episode_codec)")
+    topics["sim/objects"] = TopicSpec(
+        "/sim/object_poses", "geometry_msgs/msg/PoseArray", "state", 30.0,
+        "sim only: ground-truth poses of the task's objects in the base frame, in the order of "
+        "the task file (for scripted experts and debugging; a real robot has no such stream)")
     # Lockstep evaluation (star_msgs_py.lockstep_codec): latched, so only the newest matters and
     # a late joiner gets it.
     topics["lockstep/hold"] = TopicSpec(

@@ -1,9 +1,9 @@
 """geometry_msgs codecs: PoseStamped <-> 7-vector ``[x, y, z, qx, qy, qz, qw]`` (quaternion
-normalized) and Twist <-> 6-vector."""
+normalized), PoseArray <-> (N, 7) and Twist <-> 6-vector."""
 from __future__ import annotations
 
 import numpy as np
-from geometry_msgs.msg import PoseStamped, Twist
+from geometry_msgs.msg import PoseArray, PoseStamped, Twist
 
 from . import rotations
 from .errors import ShapeError, require_finite
@@ -33,6 +33,28 @@ def decode_pose(msg: PoseStamped) -> np.ndarray:
     require_finite(v, "PoseStamped")
     v[3:] = rotations.normalize(v[3:], what="PoseStamped orientation")
     return v
+
+
+def encode_pose_array(poses: np.ndarray, *, stamp_ns: int = 0, frame_id: str = "") -> PoseArray:
+    """A PoseArray from (N, 7) poses; each quaternion normalized, NaN/zero-norm raises."""
+    rows = np.asarray(poses, dtype=np.float64).reshape(-1, 7)
+    msg = PoseArray()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = frame_id
+    for row in rows:
+        stamped = encode_pose(row)
+        msg.poses.append(stamped.pose)
+    return msg
+
+
+def decode_pose_array(msg: PoseArray) -> np.ndarray:
+    """The (N, 7) float64 poses of a PoseArray, quaternions normalized; NaN/zero-norm raises."""
+    out = np.empty((len(msg.poses), 7))
+    for k, pose in enumerate(msg.poses):
+        wrapped = PoseStamped()
+        wrapped.pose = pose
+        out[k] = decode_pose(wrapped)
+    return out
 
 
 def decode_twist(msg: Twist) -> np.ndarray:

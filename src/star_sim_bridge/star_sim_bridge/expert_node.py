@@ -1,13 +1,15 @@
 """``ros2 run star_sim_bridge expert`` (venv: ``star-expert``): the scripted expert as a node.
 
 Watches the sim's episode status; when a new episode starts (``/sim/reset``) it waits for the
-robot's state measured after the reset, plans the episode (:mod:`star_sim_bridge.expert`, task
-and seed from the status) and publishes both arms' ``ee_command`` and both hands'
-``joint_command`` at ``rate_hz`` in node time (use ``use_sim_time:=true`` with the sim), holds
-the final targets for ``hold_s`` and goes quiet until the next episode. A task without a plan
-is refused with one error line. An in-process caller (e.g. ``star-collect``) follows it through
-``playing`` (the episode start of the plan being played), ``executing`` (a threading event, set
-while the plan moves) and ``refused`` (episode start and reason of the last refusal).
+robot's state, touch and the objects' ground truth measured after the reset, plans the episode
+(:mod:`star_sim_bridge.expert`, task and seed from the status, ``variation_seed`` parameter for
+the demonstration's own variation) and publishes both arms' ``ee_command`` and both hands'
+``joint_command`` at ``rate_hz`` in node time (use ``use_sim_time:=true`` with the sim), each
+tick from the newest observation (touch-regulated grips, retries). When the expert is done it
+holds the final targets for ``hold_s`` and goes quiet until the next episode. A task without a
+plan is refused with one error line. An in-process caller (e.g. ``star-collect``) follows it
+through ``playing`` (the episode start being played), ``executing`` (a threading event, set
+while the expert acts) and ``refused`` (episode start and reason of the last refusal).
 """
 from __future__ import annotations
 
@@ -20,16 +22,19 @@ from star_msgs_py.contract import BASE_FRAME, SIDES, hand_joint_names
 from star_msgs_py.episode_codec import EpisodeStatus, decode_episode_status
 from star_msgs_py.errors import ContractError
 from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
-from star_msgs_py.pose_codec import decode_pose, encode_pose
+from star_msgs_py.pose_codec import decode_pose, decode_pose_array, encode_pose
 from star_msgs_py.qos import subscriber_qos
 from star_msgs_py.runtime import contract_publisher, node_main, topic_parameter
 from star_msgs_py.stamps import stamp_to_ns
+from star_msgs_py.tactile_codec import decode_tactile
 from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, RobotVector, pack
 
-from .expert import NoExpertError, ScriptedPlan, load_expert_config, plan_episode
-from .tasks.spec import load_task
+from .expert import Expert, HandGeometry, NoExpertError, Observation, load_expert_config, plan_episode
+from .tasks.spec import TaskSpec, load_task
 
 DESCRIPTION = "Scripted expert: plans each sim episode from its task and seed and publishes arm and hand commands."
+_STATE = ("joint_states", "left_arm/ee_pose", "right_arm/ee_pose", "left_hand/tactile",
+          "right_hand/tactile", "sim/objects")
 
 
 class ExpertNode(Node):
@@ -40,22 +45,24 @@ class ExpertNode(Node):
         self.config = load_expert_config(self.declare_parameter("config_file", "").value or None)
         rate = float(self.declare_parameter("rate_hz", contract.CONTROL_RATE_HZ).value)
         self.hold_s = float(self.declare_parameter("hold_s", 1.0).value)
+        self.variation_seed = int(self.declare_parameter("variation_seed", 0).value)
+        self.geometry = HandGeometry()
         self._pub = {key: contract_publisher(self, key) for side in SIDES
                      for key in (f"{side}_arm/ee_command", f"{side}_hand/joint_command")}
         self._latest: dict[str, tuple[int, object]] = {}
-        for key in ("joint_states", *(f"{s}_arm/ee_pose" for s in SIDES)):
+        for key in (*_STATE, "episode/status"):
             spec = contract.topic(key)
+            callback = self._on_status if key == "episode/status" else \
+                (lambda msg, k=key: self._remember(k, msg))
             self.create_subscription(contract.message_class(spec.msg_type), topic_parameter(self, key),
-                                     lambda msg, k=key: self._remember(k, msg), subscriber_qos(spec))
-        status = contract.topic("episode/status")
-        self.create_subscription(contract.message_class(status.msg_type),
-                                 topic_parameter(self, "episode/status"), self._on_status,
-                                 subscriber_qos(status))
+                                     callback, subscriber_qos(spec))
         self._lock = threading.Lock()
         self._episode: EpisodeStatus | None = None   # the episode being (or waiting to be) played
+        self._task: TaskSpec | None = None
         self._planned_start: int | None = None
-        self._plan: ScriptedPlan | None = None
-        self._plan_start_ns = 0
+        self._expert: Expert | None = None
+        self._start_ns = 0
+        self._done_ns: int | None = None
         self.playing: int | None = None
         self.refused: tuple[int, str] | None = None
         self.executing = threading.Event()
@@ -73,52 +80,79 @@ class ExpertNode(Node):
             return
         with self._lock:
             if status.episode_start_ns != self._planned_start:
-                self._episode, self._planned_start, self._plan = status, status.episode_start_ns, None
+                self._episode, self._planned_start, self._expert = status, status.episode_start_ns, None
                 self.playing = None
                 self.executing.clear()
 
-    def _start_state(self, after_ns: int):
-        """The state measured at or after ``after_ns``, or None while it has not arrived."""
-        needed = ("joint_states", "left_arm/ee_pose", "right_arm/ee_pose")
-        if any(k not in self._latest or self._latest[k][0] < after_ns for k in needed):
+    def _observe(self, after_ns: int, time_s: float) -> Observation | None:
+        """The newest observation, or None while a stream has nothing from ``after_ns`` on."""
+        if any(k not in self._latest or self._latest[k][0] < after_ns for k in _STATE):
             return None
-        joints = self._latest["joint_states"][1]
-        return pack(RobotVector(decode_pose(self._latest["left_arm/ee_pose"][1]),
-                                decode_pose(self._latest["right_arm/ee_pose"][1]),
-                                *(decode_joint_state(joints, hand_joint_names(s)) for s in SIDES)))
+        msg = {k: self._latest[k][1] for k in _STATE}
+        try:
+            state = pack(RobotVector(decode_pose(msg["left_arm/ee_pose"]),
+                                     decode_pose(msg["right_arm/ee_pose"]),
+                                     *(decode_joint_state(msg["joint_states"], hand_joint_names(s))
+                                       for s in SIDES)))
+            tactile = {s: decode_tactile(msg[f"{s}_hand/tactile"])[0] for s in SIDES}
+            poses = decode_pose_array(msg["sim/objects"])
+        except (ContractError, ValueError) as exc:
+            self.get_logger().warning(f"expert: observation rejected: {exc}", throttle_duration_sec=2.0)
+            return None
+        names = [o["name"] for o in self._task.objects]
+        if len(poses) != len(names):
+            self.get_logger().warning(f"expert: {len(poses)} object poses for the {len(names)} "
+                                      f"objects of {self._task.name}", throttle_duration_sec=2.0)
+            return None
+        return Observation(time_s, state, tactile, dict(zip(names, poses)))
 
     def _tick(self) -> None:
         now = self.get_clock().now().nanoseconds
         with self._lock:
             episode = self._episode
-            if episode is not None and self._plan is None:
-                start = self._start_state(episode.episode_start_ns)
-                if start is None:
+            if episode is not None and self._expert is None:
+                if self._task is None or self._task.name != episode.task:
+                    try:
+                        self._task = load_task(episode.task)
+                    except ValueError as exc:
+                        self._refuse(episode, exc)
+                        return
+                first = self._observe(episode.episode_start_ns, 0.0)
+                if first is None:
                     return
                 self._episode = None
                 try:
-                    self._plan = plan_episode(load_task(episode.task), episode.seed, start,
-                                              self.config)
+                    self._expert = plan_episode(self._task, episode.seed, first, self.config,
+                                                variation_seed=self.variation_seed,
+                                                geometry=self.geometry)
                 except (NoExpertError, ValueError) as exc:
-                    self.get_logger().error(f"expert: {exc}")
-                    self.refused = (episode.episode_start_ns, str(exc))
+                    self._refuse(episode, exc)
                     return
-                self._plan_start_ns = now
+                self._start_ns, self._done_ns = now, None
                 self.playing = episode.episode_start_ns
                 self.executing.set()
-                self.get_logger().info(f"playing {episode.task} seed {episode.seed}: "
-                                       f"{self._plan.duration_s:.1f} s")
-            plan, t = self._plan, (now - self._plan_start_ns) / 1e9
-        if plan is None:
+                self.get_logger().info(f"playing {episode.task} seed {episode.seed}")
+            expert = self._expert
+            if expert is None:
+                return
+            obs = self._observe(self.playing or 0, (now - self._start_ns) / 1e9)
+        if obs is None:
             return
-        if t >= plan.duration_s:
+        action = expert.action(obs)
+        if expert.done and self._done_ns is None:
+            self._done_ns = now
             self.executing.clear()
-        if t >= plan.duration_s + self.hold_s:
+        if self._done_ns is not None and now - self._done_ns >= self.hold_s * 1e9:
             with self._lock:
-                if self._plan is plan:
-                    self._plan, self.playing = None, None
+                if self._expert is expert:
+                    self._expert, self.playing = None, None
             return
-        self._publish(plan.action(t), now)
+        self._publish(action, now)
+
+    def _refuse(self, episode: EpisodeStatus, exc: Exception) -> None:
+        self._episode = None
+        self.get_logger().error(f"expert: {exc}")
+        self.refused = (episode.episode_start_ns, str(exc))
 
     def _publish(self, action, stamp_ns: int) -> None:
         for side in SIDES:

@@ -44,6 +44,7 @@ class Outputs(Protocol):
     def joint_states(self, stamp_ns: int, names: list[str], positions: np.ndarray,
                      velocities: np.ndarray) -> None: ...
     def ee_poses(self, stamp_ns: int, poses: dict[str, np.ndarray]) -> None: ...
+    def object_poses(self, stamp_ns: int, poses: np.ndarray) -> None: ...
     def tactile(self, stamp_ns: int, readings: dict[str, tuple[np.ndarray, np.ndarray]]) -> None: ...
     def camera_frames(self, stamp_ns: int, frames: dict[str, np.ndarray],
                       intrinsics: dict[str, Intrinsics]) -> None: ...
@@ -196,6 +197,7 @@ class SimRunner:
                 out["joint_states"] = sim.joint_state()
             if "ee_pose" in due:
                 out["ee_pose"] = {side: sim.ee_pose(side) for side in SIDES}
+                out["objects"] = sim.object_poses()
             if "tactile" in due:
                 out["tactile"] = {side: sim.tactile(side) for side in SIDES}
             if "episode_status" in due or changed:
@@ -216,6 +218,7 @@ class SimRunner:
             self.outputs.joint_states(now, sim.joint_names, *out["joint_states"])
         if "ee_pose" in out:
             self.outputs.ee_poses(now, out["ee_pose"])
+            self.outputs.object_poses(now, out["objects"])
         if "tactile" in out:
             self.outputs.tactile(now, out["tactile"])
         if "episode_status" in out:

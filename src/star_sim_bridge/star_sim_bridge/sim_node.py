@@ -28,7 +28,7 @@ from star_msgs_py.errors import ContractError
 from star_msgs_py.image_codec import camera_info, encode_image
 from star_msgs_py.joint_codec import decode_named_positions, encode_joint_state
 from star_msgs_py.lockstep_codec import SimHold, decode_permit, encode_hold
-from star_msgs_py.pose_codec import decode_pose, decode_twist, encode_pose
+from star_msgs_py.pose_codec import decode_pose, decode_twist, encode_pose, encode_pose_array
 from star_msgs_py.qos import qos_for, reliable
 from star_msgs_py.runtime import contract_publisher, node_main, service_parameter, topic_parameter
 from star_msgs_py.stamps import ns_to_stamp, stamp_to_ns
@@ -210,6 +210,9 @@ class SimNode(Node):
     def ee_poses(self, stamp_ns: int, poses: dict[str, np.ndarray]) -> None:
         for side, pose in poses.items():
             self._send(f"{side}_arm/ee_pose", encode_pose(pose, stamp_ns=stamp_ns, frame_id=BASE_FRAME))
+
+    def object_poses(self, stamp_ns: int, poses: np.ndarray) -> None:
+        self._send("sim/objects", encode_pose_array(poses, stamp_ns=stamp_ns, frame_id=BASE_FRAME))
 
     def tactile(self, stamp_ns: int, readings: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
         for side, (forces, positions) in readings.items():

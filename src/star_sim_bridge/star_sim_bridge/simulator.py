@@ -100,6 +100,7 @@ class Simulation:
         self._base_body = body(BASE_FRAME)
         self._object_qadr = {o["name"]: model.jnt_qposadr[joint(f"{o['name']}_free")]
                              for o in spec.objects}
+        self._object_body = [body(o["name"]) for o in spec.objects]
         query = SceneQuery(model, [o["name"] for o in spec.objects], spec.table, spec.regions,
                            robot_root=model.body_rootid[self._base_body])
         self.tracker = EpisodeTracker(spec, query)
@@ -227,6 +228,17 @@ class Simulation:
         position = rot_base.T @ (self.data.xpos[hand] - self.data.xpos[base])
         rotation = rot_base.T @ self.data.xmat[hand].reshape(3, 3)
         return np.concatenate([position, rotations.from_matrix(rotation)])
+
+    def object_poses(self) -> np.ndarray:
+        """Ground truth of the task's objects, (N, 7) ``[x, y, z, qx, qy, qz, qw]`` in base_link,
+        in the task file's order (sim only: for scripted experts and debugging)."""
+        base = self._base_body
+        rot_base = self.data.xmat[base].reshape(3, 3)
+        out = np.empty((len(self._object_body), 7))
+        for k, body in enumerate(self._object_body):
+            out[k, :3] = rot_base.T @ (self.data.xpos[body] - self.data.xpos[base])
+            out[k, 3:] = rotations.from_matrix(rot_base.T @ self.data.xmat[body].reshape(3, 3))
+        return out
 
     def true_taxel_forces(self, side: str) -> np.ndarray:
         """Touch-sensor normal forces (N) of the last sensing step, canonical taxel order."""

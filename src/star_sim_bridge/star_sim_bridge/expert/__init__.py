@@ -1,3 +1,50 @@
-"""Scripted experts for the simulated tasks (no ROS); see :mod:`.script` for how a script plays."""
-from .legacy_pick import (NoExpertError, ScriptedPlan, Waypoint, load_expert_config,  # noqa: F401
-                          plan_episode)
+"""Scripted experts for the simulated tasks (no ROS): demonstrations without a human, for
+training data and tests. They are privileged: the node gives them the sim's ground truth of
+the task objects beside the robot's measured state and touch.
+
+Each task has a planner module (:data:`PLANNERS`) whose ``plan(task, first, config, variation,
+geometry)`` returns an :class:`~.base.Expert` for one episode, built from the first
+observation after the reset. Configured in config/expert.yaml; a task without a planner raises
+:class:`NoExpertError`.
+"""
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from star_msgs_py.paths import config_path
+
+from ..tasks.spec import TaskSpec
+from .base import Attempts, Expert, NoExpertError  # noqa: F401
+from .hand_geometry import HandGeometry
+from .script import Observation, Phase, Script  # noqa: F401
+from .variation import Variation
+
+PLANNERS = {"earbud_flipping": "earbud", "stacked_book_retrieval": "books",
+            "postcard_retrieval": "postcard", "multi_object_grasping": "multi_object"}
+"""Task name -> module of this package with its ``plan`` function."""
+
+
+def load_expert_config(path: str | Path | None = None) -> dict:
+    with open(Path(path) if path else config_path("expert.yaml"), encoding="utf-8") as handle:
+        return yaml.safe_load(handle) or {}
+
+
+def plan_episode(task: TaskSpec, seed: int, first: Observation, config: dict | None = None, *,
+                 variation_seed: int = 0, geometry: HandGeometry | None = None) -> Expert:
+    """The expert for one episode of ``task`` (scene ``seed``), from its first observation.
+
+    ``variation_seed`` picks the demonstration's own variation (timing, offsets) of the scene;
+    config ``variation.scale`` 0 turns variation off.
+    """
+    config = load_expert_config() if config is None else config
+    if task.name not in PLANNERS or task.name not in config:
+        known = sorted(set(PLANNERS) & set(config))
+        raise NoExpertError(f"no scripted expert for task {task.name!r} (experts: {known})")
+    module = importlib.import_module(f".{PLANNERS[task.name]}", __name__)
+    scale = float((config.get("variation") or {}).get("scale", 1.0))
+    variation = Variation(np.random.default_rng([int(seed), int(variation_seed)]), scale)
+    return module.plan(task, first, config[task.name], variation, geometry or HandGeometry())

@@ -26,7 +26,9 @@ def measured_state(sim: Simulation) -> np.ndarray:
 
 def observe(sim: Simulation, time_s: float) -> Observation:
     """The expert's observation of the sim now (tactile of the last sensing step)."""
-    return Observation(time_s, measured_state(sim), {s: sim.tactile(s)[0] for s in SIDES})
+    names = [o["name"] for o in sim.task.objects]
+    return Observation(time_s, measured_state(sim), {s: sim.tactile(s)[0] for s in SIDES},
+                       dict(zip(names, sim.object_poses())))
 
 
 def apply(sim: Simulation, action: np.ndarray) -> None:

@@ -6,7 +6,9 @@ left it to the phase's targets on a minimum-jerk profile (orientations by slerp)
 ``timeout_s`` passes; a timed-out condition fails the script, so the expert never plays on
 from a state it did not reach). A phase's ``react`` hook may change the command on every tick
 from what the robot senses (e.g. tighten a grip until the fingertips feel the object).
-Targets name parts of the action: ``<side>_ee`` (7,) pose in base_link, ``<side>_hand`` (10,).
+Targets name parts of the action: ``<side>_ee`` (7,) pose in base_link, ``<side>_hand`` (10,);
+a target may also be a function of the observation at the phase's start (a goal that depends
+on where an earlier, sensed phase ended).
 """
 from __future__ import annotations
 
@@ -26,22 +28,25 @@ PARTS = {f"{side}_{part}": (EE_SLICES if part == "ee" else HAND_SLICES)[side]
 @dataclass(frozen=True)
 class Observation:
     """What the expert senses at one tick: time since the script started, the measured state
-    (64,) (both EE poses, hand joints), and each hand's taxel forces (268,) in newtons."""
+    (64,) (both EE poses, hand joints), each hand's taxel forces (268,) in newtons, and the sim's
+    ground truth of the task objects, name -> (7,) pose in base_link (privileged: sim only)."""
 
     time_s: float
     state: np.ndarray
     tactile: dict[str, np.ndarray] = field(default_factory=dict)
+    objects: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 Condition = Callable[[Observation], bool]
 React = Callable[[Observation, np.ndarray], np.ndarray]
+Target = np.ndarray | Callable[[Observation], np.ndarray]
 
 
 @dataclass(frozen=True)
 class Phase:
     name: str
     duration_s: float
-    targets: dict[str, np.ndarray] = field(default_factory=dict)
+    targets: dict[str, Target] = field(default_factory=dict)
     until: Condition | None = None
     timeout_s: float = 0.0
     react: React | None = None
@@ -62,10 +67,6 @@ def blend(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
     return out
 
 
-class ScriptFailed(RuntimeError):
-    """A phase's condition did not hold within its timeout."""
-
-
 class Script:
     """Plays phases from ``start`` (64,): call :meth:`action` once per control tick."""
 
@@ -78,7 +79,7 @@ class Script:
         self.index = 0
         self.failure: str | None = None
         self._from = self.command.copy()
-        self._goal = self._goal_of(0)
+        self._goal: np.ndarray | None = None       # set at the first observation
         self._t0 = 0.0
 
     @property
@@ -93,15 +94,17 @@ class Script:
     def nominal_duration_s(self) -> float:
         return sum(p.duration_s for p in self.phases)
 
-    def _goal_of(self, index: int) -> np.ndarray:
+    def _goal_of(self, index: int, obs: Observation) -> np.ndarray:
         goal = self.command.copy()
         if index < len(self.phases):
             for key, value in self.phases[index].targets.items():
-                goal[PARTS[key]] = value
+                goal[PARTS[key]] = value(obs) if callable(value) else value
         return goal
 
     def action(self, obs: Observation) -> np.ndarray:
         """The command (64,) float32 for this tick; holds the last one once done."""
+        if self._goal is None:
+            self._goal, self._t0 = self._goal_of(0, obs), obs.time_s
         while not self.done:
             phase = self.phases[self.index]
             elapsed = obs.time_s - self._t0
@@ -115,5 +118,6 @@ class Script:
                     self.failure = f"phase {phase.name!r}: condition not met within {phase.timeout_s:g} s"
                 break
             self.index += 1
-            self._from, self._goal, self._t0 = self.command.copy(), self._goal_of(self.index), obs.time_s
+            self._from, self._t0 = self.command.copy(), obs.time_s
+            self._goal = self._goal_of(self.index, obs)
         return self.command.astype(np.float32)
