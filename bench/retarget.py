@@ -9,7 +9,8 @@ one process; then glove-message-in to command-out latency of the glove node thro
 Inputs: every generated human motion (power grasp, pinch, tilted-thumb pinch, finger wiggle) at
 60 Hz through the skeleton-glove FK, both hands. Loss = DexPilot's vector loss (Huber, the
 reference's weights) against the same per-frame targets for every method; position error = mean
-fingertip distance robot vs glove; thumb error = rotation angle between the fingertip frames.
+fingertip distance robot vs glove; thumb error = rotation angle between the fingertip frames;
+pinch gap = the robot's thumb-index tip distance while the glove's tips touch (< 3 mm apart).
 """
 from __future__ import annotations
 
@@ -38,6 +39,7 @@ from star_teleop.teleop_config import load_teleop_config  # noqa: E402
 
 HUBER_DELTA = 0.03          # dex-retargeting DexPilotOptimizer's default
 REFERENCE_WEIGHTS = VectorWeights(finger=1.0, wrist=15.0)
+PINCHED = 0.003             # m: glove thumb and index tips this close count as a pinch
 
 
 def dex_retargeter(side: str, auto_close: bool):
@@ -75,7 +77,7 @@ def star_retargeter(side: str, kin: HandKinematics, auto_close: bool, orientatio
 
 def run_method(solve, frames, kin: HandKinematics, auto_close: bool) -> dict:
     judge = DexPilotTargets(REFERENCE_WEIGHTS, AutoCloseConfig(enabled=auto_close))
-    times, losses, position_errors, thumb_errors = [], [], [], []
+    times, losses, position_errors, thumb_errors, pinch_gaps = [], [], [], [], []
     for positions, rotations in frames:
         targets, weights = judge.update(positions)
         start = time.perf_counter()
@@ -85,7 +87,10 @@ def run_method(solve, frames, kin: HandKinematics, auto_close: bool) -> dict:
         losses.append(vector_loss(robot_positions, targets, weights, HUBER_DELTA))
         position_errors.append(float(np.linalg.norm(robot_positions - positions, axis=1).mean()))
         thumb_errors.append(float(np.degrees(matrix_angle(robot_rotations[0], rotations[0]))))
-    return {"times": times, "loss": losses, "pos": position_errors, "thumb": thumb_errors}
+        if np.linalg.norm(positions[0] - positions[1]) < PINCHED:
+            pinch_gaps.append(float(np.linalg.norm(robot_positions[0] - robot_positions[1])))
+    return {"times": times, "loss": losses, "pos": position_errors, "thumb": thumb_errors,
+            "gap": pinch_gaps}
 
 
 def solver_benchmark(seconds: float) -> None:
@@ -110,10 +115,10 @@ def solver_benchmark(seconds: float) -> None:
                                      1e3 * median(result["times"]), 1e3 * percentile(result["times"], 99),
                                      1e3 * statistics.fmean(result["loss"]),
                                      1e3 * statistics.fmean(result["pos"]),
-                                     statistics.fmean(result["thumb"])])
+                                     statistics.fmean(result["thumb"]), _mean_mm(result["gap"])])
     print_table(f"Retargeting, right hand, {seconds:g} s per motion at 60 Hz (per frame)",
                 ["auto-close", "motion", "method", "median ms", "p99 ms", "loss x1e3",
-                 "pos err mm", "thumb err deg"], rows)
+                 "pos err mm", "thumb err deg", "pinch gap mm"], rows)
     totals = []
     for auto_close in (False, True):
         dex = summary[(auto_close, methods[0][0])]
@@ -124,11 +129,16 @@ def solver_benchmark(seconds: float) -> None:
                            median(dex["times"]) / median(s["times"]),
                            1e3 * statistics.fmean(s["loss"]),
                            statistics.fmean(s["loss"]) / statistics.fmean(dex["loss"]),
-                           1e3 * statistics.fmean(s["pos"]), statistics.fmean(s["thumb"])])
+                           1e3 * statistics.fmean(s["pos"]), statistics.fmean(s["thumb"]),
+                           _mean_mm(s["gap"])])
     print_table("All motions, both hands (per hand per frame); speed-up and loss ratio vs "
                 "dex-retargeting in the same run",
                 ["auto-close", "method", "median ms", "p99 ms", "speed-up", "loss x1e3",
-                 "loss / dex", "pos err mm", "thumb err deg"], totals)
+                 "loss / dex", "pos err mm", "thumb err deg", "pinch gap mm"], totals)
+
+
+def _mean_mm(values: list[float]) -> object:
+    return 1e3 * statistics.fmean(values) if values else "-"
 
 
 RELAY_NODE = """

@@ -22,7 +22,10 @@ retarget:
   finger_vector_weight: 1.0
   wrist_vector_weight: 15.0    # dex-retargeting 0.5.0's value (DexPilot: 1)
   # Orientation term: align robot fingertip frames with the glove's (z and x axes), per finger.
-  orientation_weights: {thumb: 0.1}
+  # The opposed thumb cannot roll its pad without moving its tip: 0.1 turned it to a rolled
+  # human thumb (7 deg left) but opened that pinch to 14 mm; 0.03 leaves 12 deg and 8 mm, and
+  # every other motion's pinch and fingertips closer (bench/retarget.py).
+  orientation_weights: {thumb: 0.03}
   temporal_weight: 4.0e-3      # lambda * |q - q_prev|^2 (dex-retargeting's norm_delta)
   auto_close:                  # DexPilot's finger-close projection; the STAR paper disables it
     enabled: false

@@ -13,8 +13,8 @@ from star_msgs_py.contract import hand_frame
 from star_sim_bridge.description.robot import arm_joint_names
 from star_sim_bridge.simulator import Simulation
 
-# Thumb and index fingertips 3 mm apart (found by a grid search over the hand's joints).
-PINCH = {"thumb_cmc_roll": 0.6, "thumb_cmc_yaw": 0.431, "thumb_mcp": 0.75, "index_mcp": 0.9}
+# Thumb and index pads facing each other 5 mm apart (an opposed pinch: thumb in opposition).
+PINCH = {"thumb_cmc_roll": 1.59, "thumb_cmc_yaw": -0.02, "thumb_mcp": 0.30, "index_mcp": 0.65}
 
 
 def site_pos(sim: Simulation, name: str) -> np.ndarray:

@@ -8,6 +8,7 @@ from star_msgs_py.rotations import matrix_angle
 from star_teleop.glove import urdf as glove_urdf
 from star_teleop.glove.model import GloveConfig, GloveKinematics
 from star_teleop.motions import MOTIONS, TILT_RAD, HandMotionGenerator, teleop_session, tracker_path
+from star_teleop.retarget.hand_kinematics import HandKinematics
 
 
 @pytest.fixture(scope="module")
@@ -26,8 +27,12 @@ def test_flat_hand_frames_follow_the_robot_hand_convention(gloves):
     for k in range(1, 5):                                     # fingers straight along +z
         np.testing.assert_allclose(rotations[k], np.eye(3), atol=1e-12)
         assert positions[k][2] > 0.15
-    np.testing.assert_allclose(rotations[0][:, 2], [0, np.sqrt(0.5), np.sqrt(0.5)], atol=1e-9)
-    np.testing.assert_allclose(rotations[0][:, 0], [1, 0, 0], atol=1e-9)   # thumb pad faces +x
+    np.testing.assert_allclose(rotations[0][:, 2], [0, np.sqrt(0.5), np.sqrt(0.5)], atol=1e-8)
+    # The thumb lies pronated, as a human thumb does: its pad faces the index side, in the palm
+    # plane, like the robot thumb's at rest (their rest directions differ by 7 degrees).
+    np.testing.assert_allclose(rotations[0][:, 0], [0, -np.sqrt(0.5), np.sqrt(0.5)], atol=1e-8)
+    robot_rest = HandKinematics("right").forward(np.zeros(10))[1][0]
+    assert np.degrees(matrix_angle(robot_rest, rotations[0])) < 10
     assert positions[0][1] > positions[1][1]                  # thumb on the +y side (right hand)
 
 
@@ -37,6 +42,24 @@ def test_flexion_closes_toward_the_palm_side(gloves):
     open_tip = glove.fingertips(q)[0][1]
     q[glove.joint_names.index("right_glove_index_mcp")] = 1.0
     assert glove.fingertips(q)[0][1][0] > open_tip[0] + 0.03
+
+
+def test_thumb_joints_move_as_a_human_thumb(gloves):
+    """Palmar abduction lifts the thumb out of the palm (+x), CMC flexion swings it across the
+    palm (-y), MCP flexion curls it toward its pad, rotation pronates it: the pad turns from the
+    index side toward -x, where it faces the finger pads once the thumb is in front of the palm."""
+    glove = gloves["right"]
+    rest_p, rest_r = [a[0].copy() for a in glove.fingertips(np.zeros(glove.num_joints))]
+
+    def moved(joint, angle=0.4):
+        q = np.zeros(glove.num_joints)
+        q[glove.joint_names.index(f"right_glove_thumb_{joint}")] = angle
+        p, r = glove.fingertips(q)
+        return p[0] - rest_p, r[0]
+    assert moved("cmc_abduction")[0][0] > 0.02
+    assert moved("cmc_flexion")[0][1] < -0.02
+    assert moved("mcp")[0] @ rest_r[:, 0] > 0.01
+    assert moved("cmc_rotation")[1][:, 0][0] < -0.3           # pad normal turned toward -x
 
 
 def test_left_glove_mirrors_the_right(gloves):

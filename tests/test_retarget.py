@@ -1,5 +1,7 @@
 """Retargeting core: hand kinematics through the couplings, DexPilot's objective and its
 auto-close projection, the orientation term, limits, filter, bounds and bad input."""
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -14,6 +16,7 @@ from star_teleop.retarget import dexpilot
 from star_teleop.retarget.dexpilot import AutoCloseConfig
 from star_teleop.retarget.hand_kinematics import FINGERS, HandKinematics
 from star_teleop.retarget.solver import RetargetConfig, Retargeter
+from star_teleop.teleop_config import load_teleop_config
 
 # No wall-clock bound inside the tests: results must not depend on the machine's load.
 UNBOUNDED = dict(max_solve_time_s=10.0)
@@ -113,22 +116,22 @@ def test_reaches_a_distant_pose_within_a_few_frames(right):
 
 def near_pinch(kin, distance):
     """A robot configuration whose thumb and index fingertips are ``distance`` apart: the thumb
-    placed on the index tip at moderate flexion (grid search + refinement over the thumb's three
-    joints), then the index opened until the gap is ``distance``."""
+    placed on the index tip (grid search + coordinate refinement over the thumb's three joints
+    and index_mcp, the others open), then the index opened until the gap is ``distance``."""
     low, high = kin.lower, kin.upper
-    q = np.zeros(10)
-    q[6] = 0.9                                                # index_mcp
+    joints = [0, 1, 2, 6]                                     # thumb roll, yaw, mcp; index_mcp
 
     def gap(q):
         p, _ = kin.forward(q)
         return np.linalg.norm(p[0] - p[1])
-    grid = [np.linspace(low[j], high[j], 13) for j in range(3)]
-    q[:3] = min(((a, b, c) for a in grid[0] for b in grid[1] for c in grid[2]),
-                key=lambda thumb: gap(np.r_[thumb, q[3:]]))
-    step = (high[:3] - low[:3]) / 13
+    grid = [np.linspace(low[j], high[j], 9) for j in joints]
+    candidates = np.zeros((9 ** 4, 10))
+    candidates[:, joints] = np.stack(np.meshgrid(*grid, indexing="ij"), axis=-1).reshape(-1, 4)
+    q = min(candidates, key=gap).copy()
+    step = (high[joints] - low[joints]) / 9
     for _ in range(60):                                       # coordinate refinement
-        for j in range(3):
-            for delta in (step[j], -step[j]):
+        for k, j in enumerate(joints):
+            for delta in (step[k], -step[k]):
                 trial = q.copy()
                 trial[j] = np.clip(q[j] + delta, low[j], high[j])
                 if gap(trial) < gap(q):
@@ -182,10 +185,26 @@ def test_orientation_term_lowers_thumb_orientation_error_on_tilted_thumb_inputs(
         retargeter = Retargeter(right, RetargetConfig(orientation_weights={"thumb": weight}, **UNBOUNDED))
         errors[weight] = np.mean([rotation_angle(right.forward(retargeter.retarget(p, r))[1][0], r[0])
                                   for p, r in frames])
-    # The tuned thumb already follows a tilted human thumb fairly well by position alone
-    # (about 13 deg); the orientation term must still take a clear share of what is left.
-    assert errors[0.1] < 0.75 * errors[0.0], errors
+    # By position alone the robot thumb stays opposed, about 30 deg from the supinated human
+    # thumb; the orientation term must turn it most of the way.
+    assert errors[0.1] < 0.5 * errors[0.0], errors
     assert errors[0.1] < 12.0, errors
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_a_human_pinch_becomes_an_opposed_robot_pinch(side):
+    """The glove's pinch, held, retargeted with the deployed settings (auto-close off): the robot
+    thumb and index tips close to a pinch, the thumb pad turned to the index pad as the human's."""
+    kin, glove = HandKinematics(side), GloveKinematics(side)
+    p, r = [a.copy() for a in glove.fingertips(HandMotionGenerator(glove).keypose("pinch"))]
+    retargeter = Retargeter(kin, dataclasses.replace(load_teleop_config().retarget, **UNBOUNDED))
+    for _ in range(20):
+        q = retargeter.retarget(p, r)
+    robot_p, robot_r = kin.forward(q)
+    assert np.linalg.norm(robot_p[0] - robot_p[1]) < 0.004
+    assert rotation_angle(robot_r[0], r[0]) < 10.0
+    thumb_roll = kin.joint_names.index(f"{side}_thumb_cmc_roll")
+    assert q[thumb_roll] > 1.3, "the thumb is in opposition, in front of the palm"
 
 
 def test_unreachable_targets_stay_within_joint_limits(right):

@@ -7,9 +7,12 @@
 # Wrist frame (<side>_glove_wrist), the robot hand's convention: z from the wrist toward the
 # fingers, x out of the palm (the grasping side), y toward the thumb for the right hand.
 # All joints zero: a flat hand, fingers straight along z, thumb straight along its rest direction
-# with its pad facing +x like the robot hand's rest pose. Positive flexion closes toward +x,
-# positive abduction spreads a finger away from the middle finger (the middle finger's toward
-# the thumb), positive thumb_cmc_rotation turns the thumb pad toward the fingers (pronation).
+# in the palm plane, pronated about its own axis so its pad faces the index side (a human thumb's
+# nail is at right angles to the fingernails; the robot thumb's rest pose is the same). Positive
+# flexion closes toward the pad (fingers toward +x, the thumb across the palm), positive abduction
+# spreads a finger away from the middle finger (the middle finger's toward the thumb), positive
+# thumb_cmc_abduction lifts the thumb out of the palm plane toward +x (palmar abduction), positive
+# thumb_cmc_rotation pronates it further (turns the pad toward the finger pads: opposition).
 # Each fingertip frame sits on the distal pad: z along the distal phalanx, x the pad normal.
 # Dimensions: an adult hand (metres); limits in radians.
 
@@ -29,12 +32,13 @@ fingers:
 thumb:
   base: [0.020, 0.026, 0.042]  # CMC joint in the wrist frame
   direction_deg: 45            # rest direction, tilted from +z toward +y (thumb side)
+  pronation_deg: -90           # rest rotation about the thumb's own axis: pad toward the index
   phalanges: [0.048, 0.034, 0.028]   # metacarpal, proximal, distal
   thickness: 0.018
   pad_from_end: 0.007
   limits:
-    cmc_abduction: [-0.4, 1.2]   # swings toward the index finger (about the pad normal)
-    cmc_flexion: [-0.3, 1.2]     # lifts the thumb out of the palm plane, toward +x
-    cmc_rotation: [-0.3, 2.2]    # about the metacarpal: turns the pad toward the fingers
+    cmc_abduction: [-0.3, 1.3]   # palmar abduction: out of the palm plane, toward +x
+    cmc_flexion: [-0.4, 1.0]     # across the palm toward the fingers (radial abduction < 0)
+    cmc_rotation: [-0.4, 1.2]    # about the metacarpal: pronation (pad toward the finger pads)
     mcp: [-0.2, 1.3]
     ip: [-0.3, 1.5]

@@ -157,9 +157,9 @@
   <joint name="right_glove_thumb_cmc_abduction" type="revolute">
     <parent link="right_glove_wrist" />
     <child link="right_glove_thumb_trapezium" />
-    <origin xyz="0.02 0.026 0.042" rpy="-0.785398163 0 0" />
-    <axis xyz="1 0 0" />
-    <limit lower="-0.4" upper="1.2" effort="1" velocity="10" />
+    <origin xyz="0.02 0.026 0.042" rpy="0 -0.785398163 -1.57079633" />
+    <axis xyz="-1 0 0" />
+    <limit lower="-0.3" upper="1.3" effort="1" velocity="10" />
   </joint>
   <link name="right_glove_thumb_trapezium" />
   <joint name="right_glove_thumb_cmc_flexion" type="revolute">
@@ -167,7 +167,7 @@
     <child link="right_glove_thumb_cmc" />
     <origin xyz="0 0 0" rpy="0 0 0" />
     <axis xyz="0 1 0" />
-    <limit lower="-0.3" upper="1.2" effort="1" velocity="10" />
+    <limit lower="-0.4" upper="1" effort="1" velocity="10" />
   </joint>
   <link name="right_glove_thumb_cmc" />
   <joint name="right_glove_thumb_cmc_rotation" type="revolute">
@@ -175,7 +175,7 @@
     <child link="right_glove_thumb_metacarpal" />
     <origin xyz="0 0 0" rpy="0 0 0" />
     <axis xyz="0 0 -1" />
-    <limit lower="-0.3" upper="2.2" effort="1" velocity="10" />
+    <limit lower="-0.4" upper="1.2" effort="1" velocity="10" />
   </joint>
   <link name="right_glove_thumb_metacarpal" />
   <joint name="right_glove_thumb_mcp" type="revolute">

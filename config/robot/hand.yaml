@@ -23,10 +23,15 @@ fingers:
   phalanx_mass: 0.035
 
 thumb:
-  # Tuned for teleoperation (bench/retarget.py motions): retargeted fingertip error 6 mm mean and
-  # a human pinch reaching a robot pinch (~6 mm thumb-index gap), against 17 mm and 73 mm before.
+  # Base, direction and lengths tuned for teleoperation (fitted to the bench/retarget.py glove
+  # motions before the pronation below). With it, and the motions' thumb re-posed to match within
+  # human ranges: retargeted fingertip error 5.0 mm mean, a human pinch -> a 1.8 mm robot pinch.
   base: [0.0137, 0.031, 0.040]     # CMC position in the hand frame (on the palm, thumb side)
   direction_deg: 52                # rest direction, tilted from +z toward +y (thumb side)
+  # Pronation of the thumb about its own long axis: in opposition (thumb_cmc_roll ~1.5) the
+  # thumb pad then faces the index and middle pads (an opposed pinch, pad normals within
+  # 13-31 deg of the pinch line for 4-30 mm objects) instead of meeting them at a slant.
+  pronation_deg: -90
   metacarpal: 0.046
   proximal: 0.0415
   distal: 0.030

@@ -831,9 +831,15 @@
       <inertia ixx="7.01458e-06" iyy="6.91833e-06" izz="1.58958e-06" ixy="0" ixz="0" iyz="0" />
     </inertial>
     <visual name="left_index_distal_geom">
-      <origin xyz="0 0 0.023" rpy="0 0 0" />
+      <origin xyz="0 0 0.019" rpy="0 0 0" />
       <geometry>
-        <box size="0.016 0.017 0.046" />
+        <box size="0.016 0.017 0.038" />
+      </geometry>
+    </visual>
+    <visual name="left_index_distal_geom_tip">
+      <origin xyz="0 0 0.038" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.008" />
       </geometry>
     </visual>
     <visual name="left_index_middle_pad">
@@ -1094,9 +1100,15 @@
       <inertia ixx="7.56292e-06" iyy="7.46667e-06" izz="1.58958e-06" ixy="0" ixz="0" iyz="0" />
     </inertial>
     <visual name="left_middle_distal_geom">
-      <origin xyz="0 0 0.024" rpy="0 0 0" />
+      <origin xyz="0 0 0.02" rpy="0 0 0" />
       <geometry>
-        <box size="0.016 0.017 0.048" />
+        <box size="0.016 0.017 0.04" />
+      </geometry>
+    </visual>
+    <visual name="left_middle_distal_geom_tip">
+      <origin xyz="0 0 0.04" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.008" />
       </geometry>
     </visual>
     <visual name="left_middle_middle_pad">
@@ -1371,9 +1383,15 @@
       <inertia ixx="7.01458e-06" iyy="6.91833e-06" izz="1.58958e-06" ixy="0" ixz="0" iyz="0" />
     </inertial>
     <visual name="left_ring_distal_geom">
-      <origin xyz="0 0 0.023" rpy="0 0 0" />
+      <origin xyz="0 0 0.019" rpy="0 0 0" />
       <geometry>
-        <box size="0.016 0.017 0.046" />
+        <box size="0.016 0.017 0.038" />
+      </geometry>
+    </visual>
+    <visual name="left_ring_distal_geom_tip">
+      <origin xyz="0 0 0.038" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.008" />
       </geometry>
     </visual>
     <visual name="left_ring_middle_pad">
@@ -1663,9 +1681,15 @@
       <inertia ixx="5.32292e-06" iyy="5.23833e-06" izz="1.22792e-06" ixy="0" ixz="0" iyz="0" />
     </inertial>
     <visual name="left_little_distal_geom">
-      <origin xyz="0 0 0.02" rpy="0 0 0" />
+      <origin xyz="0 0 0.0165" rpy="0 0 0" />
       <geometry>
-        <box size="0.014 0.015 0.04" />
+        <box size="0.014 0.015 0.033" />
+      </geometry>
+    </visual>
+    <visual name="left_little_distal_geom_tip">
+      <origin xyz="0 0 0.033" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.007" />
       </geometry>
     </visual>
     <visual name="left_little_middle_pad">
@@ -1830,7 +1854,7 @@
   <joint name="left_thumb_cmc_yaw" type="revolute">
     <parent link="left_thumb_base" />
     <child link="left_thumb_metacarpal" />
-    <origin xyz="0 0 0" rpy="0.907570987763 0 0" />
+    <origin xyz="0 0 0" rpy="2.23225264391e-16 -0.907571128328 1.57079632679" />
     <axis xyz="-1 0 0" />
     <limit lower="-0.3" upper="1" effort="3" velocity="10" />
   </joint>
@@ -1960,9 +1984,15 @@
       <inertia ixx="4.20333e-06" iyy="3.96333e-06" izz="2.16667e-06" ixy="0" ixz="0" iyz="0" />
     </inertial>
     <visual name="left_thumb_distal_geom">
-      <origin xyz="0 0 0.015" rpy="0 0 0" />
+      <origin xyz="0 0 0.01075" rpy="0 0 0" />
       <geometry>
-        <box size="0.017 0.019 0.03" />
+        <box size="0.017 0.019 0.0215" />
+      </geometry>
+    </visual>
+    <visual name="left_thumb_distal_geom_tip">
+      <origin xyz="0 0 0.0215" rpy="0 0 0" />
+      <geometry>
+        <sphere radius="0.0085" />
       </geometry>
     </visual>
     <visual name="left_thumb_distal_pad">

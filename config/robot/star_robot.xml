@@ -348,7 +348,8 @@
                                           <body name="left_index_distal" pos="0 0 0.046" gravcomp="1">
                                             <inertial pos="0 0 0.023" mass="0.035" diaginertia="7.01458e-06 6.91833e-06 1.58958e-06" />
                                             <joint name="left_index_pip" type="hinge" axis="0 1 0" range="0 1.76" damping="0.08" limited="true" />
-                                            <geom name="left_index_distal_geom" type="box" size="0.008 0.0085 0.023" pos="0 0 0.023" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                            <geom name="left_index_distal_geom" type="box" size="0.008 0.0085 0.019" pos="0 0 0.019" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                            <geom name="left_index_distal_geom_tip" type="sphere" size="0.008" pos="0 0 0.038" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
                                             <geom name="left_index_middle_pad" type="box" size="0.001 0.007225 0.0075" pos="0.009 0 0.01225" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
                                             <site name="left_taxel_148" type="box" size="0.002 0.002025 0.00225" pos="0.0095 -0.0045 0.01725" rgba="0.9 0.3 0.2 0.4" group="3" />
                                             <geom name="left_taxel_148_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.01725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
@@ -429,7 +430,8 @@
                                         <body name="left_middle_distal" pos="0 0 0.05" gravcomp="1">
                                           <inertial pos="0 0 0.024" mass="0.035" diaginertia="7.56292e-06 7.46667e-06 1.58958e-06" />
                                           <joint name="left_middle_pip" type="hinge" axis="0 1 0" range="0 1.76" damping="0.08" limited="true" />
-                                          <geom name="left_middle_distal_geom" type="box" size="0.008 0.0085 0.024" pos="0 0 0.024" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                          <geom name="left_middle_distal_geom" type="box" size="0.008 0.0085 0.02" pos="0 0 0.02" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                          <geom name="left_middle_distal_geom_tip" type="sphere" size="0.008" pos="0 0 0.04" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
                                           <geom name="left_middle_middle_pad" type="box" size="0.001 0.007225 0.0075" pos="0.009 0 0.01275" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
                                           <site name="left_taxel_181" type="box" size="0.002 0.002025 0.00225" pos="0.0095 -0.0045 0.01775" rgba="0.9 0.3 0.2 0.4" group="3" />
                                           <geom name="left_taxel_181_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.01775" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
@@ -512,7 +514,8 @@
                                           <body name="left_ring_distal" pos="0 0 0.046" gravcomp="1">
                                             <inertial pos="0 0 0.023" mass="0.035" diaginertia="7.01458e-06 6.91833e-06 1.58958e-06" />
                                             <joint name="left_ring_pip" type="hinge" axis="0 1 0" range="0 1.76" damping="0.08" limited="true" />
-                                            <geom name="left_ring_distal_geom" type="box" size="0.008 0.0085 0.023" pos="0 0 0.023" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                            <geom name="left_ring_distal_geom" type="box" size="0.008 0.0085 0.019" pos="0 0 0.019" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                            <geom name="left_ring_distal_geom_tip" type="sphere" size="0.008" pos="0 0 0.038" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
                                             <geom name="left_ring_middle_pad" type="box" size="0.001 0.007225 0.0075" pos="0.009 0 0.01225" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
                                             <site name="left_taxel_214" type="box" size="0.002 0.002025 0.00225" pos="0.0095 -0.0045 0.01725" rgba="0.9 0.3 0.2 0.4" group="3" />
                                             <geom name="left_taxel_214_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.01725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
@@ -599,7 +602,8 @@
                                             <body name="left_little_distal" pos="0 0 0.04" gravcomp="1">
                                               <inertial pos="0 0 0.02" mass="0.035" diaginertia="5.32292e-06 5.23833e-06 1.22792e-06" />
                                               <joint name="left_little_pip" type="hinge" axis="0 1 0" range="0 1.76" damping="0.08" limited="true" />
-                                              <geom name="left_little_distal_geom" type="box" size="0.007 0.0075 0.02" pos="0 0 0.02" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                              <geom name="left_little_distal_geom" type="box" size="0.007 0.0075 0.0165" pos="0 0 0.0165" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                              <geom name="left_little_distal_geom_tip" type="sphere" size="0.007" pos="0 0 0.033" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
                                               <geom name="left_little_middle_pad" type="box" size="0.001 0.006375 0.00675" pos="0.008 0 0.010375" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
                                               <site name="left_taxel_247" type="box" size="0.002 0.0018 0.002025" pos="0.0085 -0.004 0.014875" rgba="0.9 0.3 0.2 0.4" group="3" />
                                               <geom name="left_taxel_247_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.014875" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
@@ -652,7 +656,7 @@
                                       <body name="left_thumb_base" pos="0.0137 -0.031 0.04" gravcomp="1">
                                         <inertial pos="0 0 0.01" mass="0.02" diaginertia="1.33333e-06 1.33333e-06 1.33333e-06" />
                                         <joint name="left_thumb_cmc_roll" type="hinge" axis="0 0 1" range="0 1.6" damping="0.08" limited="true" />
-                                        <body name="left_thumb_metacarpal" pos="0 0 0" quat="0.898794 0.438371 0 0" gravcomp="1">
+                                        <body name="left_thumb_metacarpal" pos="0 0 0" quat="0.635543 0.309975 -0.309975 0.635543" gravcomp="1">
                                           <inertial pos="0 0 0.023" mass="0.04" diaginertia="8.25667e-06 8.01667e-06 2.16667e-06" />
                                           <joint name="left_thumb_cmc_yaw" type="hinge" axis="-1 0 0" range="-0.3 1" damping="0.08" limited="true" />
                                           <geom name="left_thumb_metacarpal_geom" type="box" size="0.0085 0.0095 0.023" pos="0 0 0.023" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
@@ -688,7 +692,8 @@
                                             <body name="left_thumb_distal" pos="0 0 0.0415" gravcomp="1">
                                               <inertial pos="0 0 0.015" mass="0.04" diaginertia="4.20333e-06 3.96333e-06 2.16667e-06" />
                                               <joint name="left_thumb_ip" type="hinge" axis="0 1 0" range="0 1.32" damping="0.08" limited="true" />
-                                              <geom name="left_thumb_distal_geom" type="box" size="0.0085 0.0095 0.015" pos="0 0 0.015" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                              <geom name="left_thumb_distal_geom" type="box" size="0.0085 0.0095 0.01075" pos="0 0 0.01075" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                              <geom name="left_thumb_distal_geom_tip" type="sphere" size="0.0085" pos="0 0 0.0215" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
                                               <geom name="left_thumb_distal_pad" type="box" size="0.001 0.008075 0.01" pos="0.0095 0 0.018" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
                                               <site name="left_taxel_124" type="box" size="0.002 0.00225 0.00225" pos="0.01 -0.005 0.0255" rgba="0.9 0.3 0.2 0.4" group="3" />
                                               <geom name="left_taxel_124_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.0255" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
@@ -1022,7 +1027,8 @@
                                           <body name="right_index_distal" pos="0 0 0.046" gravcomp="1">
                                             <inertial pos="0 0 0.023" mass="0.035" diaginertia="7.01458e-06 6.91833e-06 1.58958e-06" />
                                             <joint name="right_index_pip" type="hinge" axis="0 1 0" range="0 1.76" damping="0.08" limited="true" />
-                                            <geom name="right_index_distal_geom" type="box" size="0.008 0.0085 0.023" pos="0 0 0.023" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                            <geom name="right_index_distal_geom" type="box" size="0.008 0.0085 0.019" pos="0 0 0.019" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                            <geom name="right_index_distal_geom_tip" type="sphere" size="0.008" pos="0 0 0.038" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
                                             <geom name="right_index_middle_pad" type="box" size="0.001 0.007225 0.0075" pos="0.009 0 0.01225" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
                                             <site name="right_taxel_148" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0.0045 0.01725" rgba="0.9 0.3 0.2 0.4" group="3" />
                                             <geom name="right_taxel_148_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.01725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
@@ -1103,7 +1109,8 @@
                                         <body name="right_middle_distal" pos="0 0 0.05" gravcomp="1">
                                           <inertial pos="0 0 0.024" mass="0.035" diaginertia="7.56292e-06 7.46667e-06 1.58958e-06" />
                                           <joint name="right_middle_pip" type="hinge" axis="0 1 0" range="0 1.76" damping="0.08" limited="true" />
-                                          <geom name="right_middle_distal_geom" type="box" size="0.008 0.0085 0.024" pos="0 0 0.024" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                          <geom name="right_middle_distal_geom" type="box" size="0.008 0.0085 0.02" pos="0 0 0.02" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                          <geom name="right_middle_distal_geom_tip" type="sphere" size="0.008" pos="0 0 0.04" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
                                           <geom name="right_middle_middle_pad" type="box" size="0.001 0.007225 0.0075" pos="0.009 0 0.01275" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
                                           <site name="right_taxel_181" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0.0045 0.01775" rgba="0.9 0.3 0.2 0.4" group="3" />
                                           <geom name="right_taxel_181_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.01775" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
@@ -1186,7 +1193,8 @@
                                           <body name="right_ring_distal" pos="0 0 0.046" gravcomp="1">
                                             <inertial pos="0 0 0.023" mass="0.035" diaginertia="7.01458e-06 6.91833e-06 1.58958e-06" />
                                             <joint name="right_ring_pip" type="hinge" axis="0 1 0" range="0 1.76" damping="0.08" limited="true" />
-                                            <geom name="right_ring_distal_geom" type="box" size="0.008 0.0085 0.023" pos="0 0 0.023" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                            <geom name="right_ring_distal_geom" type="box" size="0.008 0.0085 0.019" pos="0 0 0.019" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                            <geom name="right_ring_distal_geom_tip" type="sphere" size="0.008" pos="0 0 0.038" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
                                             <geom name="right_ring_middle_pad" type="box" size="0.001 0.007225 0.0075" pos="0.009 0 0.01225" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
                                             <site name="right_taxel_214" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0.0045 0.01725" rgba="0.9 0.3 0.2 0.4" group="3" />
                                             <geom name="right_taxel_214_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.01725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
@@ -1273,7 +1281,8 @@
                                             <body name="right_little_distal" pos="0 0 0.04" gravcomp="1">
                                               <inertial pos="0 0 0.02" mass="0.035" diaginertia="5.32292e-06 5.23833e-06 1.22792e-06" />
                                               <joint name="right_little_pip" type="hinge" axis="0 1 0" range="0 1.76" damping="0.08" limited="true" />
-                                              <geom name="right_little_distal_geom" type="box" size="0.007 0.0075 0.02" pos="0 0 0.02" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                              <geom name="right_little_distal_geom" type="box" size="0.007 0.0075 0.0165" pos="0 0 0.0165" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                              <geom name="right_little_distal_geom_tip" type="sphere" size="0.007" pos="0 0 0.033" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
                                               <geom name="right_little_middle_pad" type="box" size="0.001 0.006375 0.00675" pos="0.008 0 0.010375" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
                                               <site name="right_taxel_247" type="box" size="0.002 0.0018 0.002025" pos="0.0085 0.004 0.014875" rgba="0.9 0.3 0.2 0.4" group="3" />
                                               <geom name="right_taxel_247_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.014875" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
@@ -1326,7 +1335,7 @@
                                       <body name="right_thumb_base" pos="0.0137 0.031 0.04" gravcomp="1">
                                         <inertial pos="0 0 0.01" mass="0.02" diaginertia="1.33333e-06 1.33333e-06 1.33333e-06" />
                                         <joint name="right_thumb_cmc_roll" type="hinge" axis="0 0 -1" range="0 1.6" damping="0.08" limited="true" />
-                                        <body name="right_thumb_metacarpal" pos="0 0 0" quat="0.898794 -0.438371 0 0" gravcomp="1">
+                                        <body name="right_thumb_metacarpal" pos="0 0 0" quat="0.635543 -0.309975 -0.309975 -0.635543" gravcomp="1">
                                           <inertial pos="0 0 0.023" mass="0.04" diaginertia="8.25667e-06 8.01667e-06 2.16667e-06" />
                                           <joint name="right_thumb_cmc_yaw" type="hinge" axis="1 0 0" range="-0.3 1" damping="0.08" limited="true" />
                                           <geom name="right_thumb_metacarpal_geom" type="box" size="0.0085 0.0095 0.023" pos="0 0 0.023" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
@@ -1362,7 +1371,8 @@
                                             <body name="right_thumb_distal" pos="0 0 0.0415" gravcomp="1">
                                               <inertial pos="0 0 0.015" mass="0.04" diaginertia="4.20333e-06 3.96333e-06 2.16667e-06" />
                                               <joint name="right_thumb_ip" type="hinge" axis="0 1 0" range="0 1.32" damping="0.08" limited="true" />
-                                              <geom name="right_thumb_distal_geom" type="box" size="0.0085 0.0095 0.015" pos="0 0 0.015" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                              <geom name="right_thumb_distal_geom" type="box" size="0.0085 0.0095 0.01075" pos="0 0 0.01075" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
+                                              <geom name="right_thumb_distal_geom_tip" type="sphere" size="0.0085" pos="0 0 0.0215" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
                                               <geom name="right_thumb_distal_pad" type="box" size="0.001 0.008075 0.01" pos="0.0095 0 0.018" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
                                               <site name="right_taxel_124" type="box" size="0.002 0.00225 0.00225" pos="0.01 0.005 0.0255" rgba="0.9 0.3 0.2 0.4" group="3" />
                                               <geom name="right_taxel_124_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.0255" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />

@@ -1,11 +1,19 @@
 """Generated human hand motions as skeleton-glove encoder streams, plus wrist tracker paths.
 
 The motions tests and the demo use when no glove is at hand: ``power_grasp``, ``pinch``,
-``tilted_thumb_pinch`` (the same pinch with the thumb pad rolled ~30 degrees, the case where
-position-only retargeting leaves the robot thumb upright) and ``finger_wiggle``. Each goes from a
-relaxed hand to its key pose along a minimum-jerk profile, holds, and returns, with a seeded
-physiological tremor (8-12 Hz, ~0.3 degrees) on every joint. Pinch poses are solved on the glove
-model so that the thumb and index fingertips really meet (within ``gap``).
+``tilted_thumb_pinch`` (the same pinch with the thumb supinated ~30 degrees, pad rolled back
+from the index: position-only retargeting keeps the robot thumb opposed) and ``finger_wiggle``.
+Each goes from a relaxed hand to its key pose along a minimum-jerk profile, holds, and returns,
+with a seeded physiological tremor (8-12 Hz, ~0.3 degrees) on every joint. Pinch poses are
+solved on the glove model so that the thumb and index fingertips really meet (within ``gap``).
+
+The thumb moves as a human thumb does (glove.yaml: at rest it lies pronated, pad toward the
+index): relaxed it is slightly abducted out of the palm and pronated, in a power grasp it wraps
+the object opposite the fingers, in the pinch it is opposed (palmar abduction ~65 deg, pronation
+~50 deg, MCP ~35 deg, IP slightly flexed) and meets an index flexed at the PIP with a straight
+DIP (touching, the pads are ~80 deg apart, as the robot's are; opened around an object they turn
+toward each other: ~50 deg at 20 mm). Within human ranges the thumb angles were chosen to fit
+the STAR hand's thumb (bench/retarget.py), as its thumb was fitted to these motions before.
 """
 from __future__ import annotations
 
@@ -23,20 +31,24 @@ _FINGERS4 = ("index", "middle", "ring", "little")
 _RELAXED = {
     **{f"{f}_{j}": a for f in _FINGERS4 for j, a in (("mcp", 0.15), ("pip", 0.25), ("dip", 0.12))},
     "index_abduction": 0.05, "middle_abduction": 0.0, "ring_abduction": 0.04, "little_abduction": 0.10,
-    "thumb_cmc_abduction": 0.15, "thumb_cmc_flexion": 0.15, "thumb_cmc_rotation": 0.15,
-    "thumb_mcp": 0.10, "thumb_ip": 0.10,
+    "thumb_cmc_abduction": 0.40, "thumb_cmc_flexion": 0.05, "thumb_cmc_rotation": 0.45,
+    "thumb_mcp": 0.10, "thumb_ip": 0.30,
 }
 _POWER = {
     **{f"{f}_{j}": a for f in _FINGERS4 for j, a in (("mcp", 1.25), ("pip", 1.45), ("dip", 0.85))},
     "index_abduction": 0.0, "middle_abduction": 0.0, "ring_abduction": 0.0, "little_abduction": 0.05,
-    "thumb_cmc_abduction": 0.55, "thumb_cmc_flexion": 0.65, "thumb_cmc_rotation": 0.75,
-    "thumb_mcp": 0.55, "thumb_ip": 0.45,
+    "thumb_cmc_abduction": 0.95, "thumb_cmc_flexion": 0.20, "thumb_cmc_rotation": 0.65,
+    "thumb_mcp": 0.80, "thumb_ip": 0.45,
 }
-_PINCH_FINGERS = {                 # index curled to meet the thumb, the others loosely flexed
-    "index_mcp": 0.60, "index_pip": 0.60, "index_dip": 0.30, "index_abduction": 0.0,
+_PINCH_FINGERS = {                 # index flexed at the PIP, the others loosely flexed
+    "index_mcp": 0.60, "index_pip": 0.95, "index_dip": 0.05, "index_abduction": 0.0,
     **{f"{f}_{j}": a for f in ("middle", "ring", "little") for j, a in (("mcp", 0.45), ("pip", 0.6), ("dip", 0.3))},
 }
-_THUMB_REACH = ("thumb_cmc_abduction", "thumb_cmc_flexion", "thumb_mcp", "thumb_ip")
+_PINCH_THUMB = {"thumb_cmc_abduction": 1.1, "thumb_cmc_flexion": 0.4, "thumb_cmc_rotation": 0.9,
+                "thumb_mcp": 0.6, "thumb_ip": 0.2}      # opposed; the solve starts here
+# The joints that reach the index (the IP keeps its slight flexion: solving it too would
+# hyperextend it to its limit, a stretched rather than a pinching thumb).
+_THUMB_REACH = ("thumb_cmc_abduction", "thumb_cmc_flexion", "thumb_mcp")
 TILT_RAD = 0.55                    # thumb roll of the tilted pinch against the pinch (~31 degrees)
 _OPPOSITION = 0.004                # soft weight (m) turning the pinching pads toward each other
 
@@ -79,8 +91,7 @@ class HandMotionGenerator:
         if motion == "power_grasp":
             return self.pose(_POWER)
         if motion in ("pinch", "tilted_thumb_pinch"):
-            start = self.pose({**_PINCH_FINGERS, "thumb_cmc_abduction": 0.5, "thumb_cmc_flexion": 0.5,
-                               "thumb_cmc_rotation": 0.6, "thumb_mcp": 0.3, "thumb_ip": 0.2}, relaxed)
+            start = self.pose({**_PINCH_FINGERS, **_PINCH_THUMB}, relaxed)
             pinch = self._solve_pinch(start, gap, _THUMB_REACH + ("thumb_cmc_rotation",), _OPPOSITION)
             if motion == "tilted_thumb_pinch":
                 pinch[self._index["thumb_cmc_rotation"]] -= TILT_RAD   # pad rolled back, supinated

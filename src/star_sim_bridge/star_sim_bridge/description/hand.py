@@ -107,6 +107,16 @@ class HandBuilder:
                       pos=self.pos([0, 0, length / 2]), rgba="0.75 0.75 0.78 1", group="1",
                       **ROBOT)
 
+    def tip_geom(self, body: ET.Element, local: str, size, length: float) -> None:
+        """A distal phalanx: a box ending in a hemisphere, as real fingertips are round. A square
+        end's edges stuck out 15 mm below the pad centre in a pinch and stopped the fingers
+        above a small object on a table; the round tip lets the last taxel rows reach it."""
+        radius = min(size[0], size[1]) / 2
+        self.link_geom(body, local, size, length - radius)
+        ET.SubElement(body, "geom", name=self.name(f"{local}_tip"), type="sphere",
+                      size=_fmt(radius), pos=self.pos([0, 0, length - radius]),
+                      rgba="0.75 0.75 0.78 1", group="1", **ROBOT)
+
     def pad(self, body: ET.Element, region: Region, face_x: float, z_center: float,
             width: float) -> None:
         """A tactile pad on the link's +x face with one taxel per taxel of ``region``.
@@ -201,7 +211,7 @@ class HandBuilder:
         coupling = self.spec["passive"][f"{finger}_pip"]
         self.joint(distal, f"{finger}_pip", [0, 1, 0],
                    np.array(ranges[coupling["driver"]]) * coupling["ratio"])
-        self.link_geom(distal, f"{finger}_distal_geom", size[:2], f["distal"])
+        self.tip_geom(distal, f"{finger}_distal_geom", size[:2], f["distal"])
         middle, tip = regions[f"{finger}_middle"], regions[f"{finger}_distal"]
         middle_len = middle.rows * middle.pitch_m[0]
         tip_len = tip.rows * tip.pitch_m[0]
@@ -219,10 +229,12 @@ class HandBuilder:
         # beside the palm to in front of it, facing the fingers.
         base = self.body(palm, "thumb_base", t["base"], 0.02, [0.02, 0.02, 0.02])
         self.joint(base, "thumb_cmc_roll", [0, 0, -1], ranges["thumb_cmc_roll"])
-        # Rest direction: tilted from +z toward +y (the thumb side).
+        # Rest direction: tilted from +z toward +y (the thumb side); then pronated about its own
+        # long axis, so that in opposition the pad faces the finger pads (an opposed pinch).
         tilt = _axis_rotation(0, -math.radians(t["direction_deg"]))
+        pronation = _axis_rotation(2, math.radians(t.get("pronation_deg", 0.0)))
         metacarpal = self.body(base, "thumb_metacarpal", [0, 0, 0], t["mass"],
-                               size + [0, 0, t["metacarpal"]], quat=self.quat(tilt))
+                               size + [0, 0, t["metacarpal"]], quat=self.quat(tilt @ pronation))
         self.joint(metacarpal, "thumb_cmc_yaw", [1, 0, 0], ranges["thumb_cmc_yaw"])
         self.link_geom(metacarpal, "thumb_metacarpal_geom", size[:2], t["metacarpal"])
         proximal = self.body(metacarpal, "thumb_proximal", [0, 0, t["metacarpal"]], t["mass"],
@@ -236,7 +248,7 @@ class HandBuilder:
         coupling = self.spec["passive"]["thumb_ip"]
         self.joint(distal, "thumb_ip", [0, 1, 0],
                    np.array(ranges[coupling["driver"]]) * coupling["ratio"])
-        self.link_geom(distal, "thumb_distal_geom", size[:2], t["distal"])
+        self.tip_geom(distal, "thumb_distal_geom", size[:2], t["distal"])
         tip = regions["thumb_distal"]
         tip_center = t["distal"] - 0.002 - tip.rows * tip.pitch_m[0] / 2
         self.pad(distal, tip, face, tip_center, t["width"] * 0.85)

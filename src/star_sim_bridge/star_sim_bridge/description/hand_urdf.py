@@ -1,10 +1,10 @@
 """URDF of the STAR hand, converted from its generated MJCF (one description, two formats).
 
 For URDF tools: dex-retargeting's benchmark, RViz, robot_state_publisher. Each MJCF body becomes
-a link (its box geoms as visuals, its inertial), each hinge a revolute joint, every other body
+a link (its box, sphere and cylinder geoms as visuals, its inertial), each hinge a revolute joint, every other body
 a fixed joint; the fingertip sites become fixed child links, and the passive-joint equalities
 become ``<mimic>`` tags. Only what hand.py emits is supported: bodies with ``pos``/``quat``, at
-most one hinge at the body origin, box geoms; anything else raises.
+most one hinge at the body origin, box, sphere and cylinder geoms; anything else raises.
 """
 from __future__ import annotations
 
@@ -64,14 +64,17 @@ class _Converter:
                           ixy="0", ixz="0", iyz="0")
         for geom in body.findall("geom"):
             kind = geom.get("type", "sphere")
-            if kind not in ("box", "sphere"):
-                raise ValueError(f"geom {geom.get('name')}: only box and sphere geoms are converted")
+            if kind not in ("box", "sphere", "cylinder"):
+                raise ValueError(f"geom {geom.get('name')}: only box, sphere and cylinder geoms "
+                                 "are converted")
             visual = ET.SubElement(link, "visual", name=geom.get("name"))
             _origin(visual, _floats(geom.get("pos"), [0, 0, 0]), _rotation(geom))
             size = _floats(geom.get("size"), [0, 0, 0])
             shape = ET.SubElement(visual, "geometry")
             if kind == "box":
                 ET.SubElement(shape, "box", size=_fmt(2.0 * size))
+            elif kind == "cylinder":     # both along their local z axis
+                ET.SubElement(shape, "cylinder", radius=_fmt(size[0]), length=_fmt(2.0 * size[1]))
             else:
                 ET.SubElement(shape, "sphere", radius=_fmt(size[0]))
 

@@ -89,9 +89,15 @@ class _GloveUrdf:
                         ("dip", [0, 1, 0], lim["dip"])],
                        f["phalanges"], fingers["thickness"], fingers["pad_from_end"])
         tl = thumb["limits"]
-        tilt = pin.rpy.rpyToMatrix(-math.radians(thumb["direction_deg"]), 0.0, 0.0)
-        self.joint("thumb_cmc_abduction", "wrist", "thumb_trapezium", thumb["base"], tilt,
-                   axis=[1, 0, 0], limits=tl["cmc_abduction"])
+        # Rest: tilted from +z toward +y (the thumb side), then pronated about its own long axis
+        # so that the pad (+x of the thumb frames) faces the index side, as a human thumb lies.
+        # With -90 deg the frame's y is the palm normal (+x of the wrist): CMC flexion about it
+        # swings the thumb across the palm, toward its pad; palmar abduction about -x (the pad
+        # normal) lifts it out of the palm plane toward +x.
+        rest = (pin.rpy.rpyToMatrix(-math.radians(thumb["direction_deg"]), 0.0, 0.0)
+                @ pin.rpy.rpyToMatrix(0.0, 0.0, math.radians(thumb.get("pronation_deg", 0.0))))
+        self.joint("thumb_cmc_abduction", "wrist", "thumb_trapezium", thumb["base"], rest,
+                   axis=[-1, 0, 0], limits=tl["cmc_abduction"])
         self.joint("thumb_cmc_flexion", "thumb_trapezium", "thumb_cmc", [0, 0, 0],
                    axis=[0, 1, 0], limits=tl["cmc_flexion"])
         self.chain("thumb", "thumb_cmc",

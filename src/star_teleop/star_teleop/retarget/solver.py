@@ -36,7 +36,7 @@ class RetargetConfig:
 
     huber_delta: float = 0.03
     vector_weights: VectorWeights = VectorWeights()
-    orientation_weights: dict[str, float] = field(default_factory=lambda: {"thumb": 0.1})
+    orientation_weights: dict[str, float] = field(default_factory=lambda: {"thumb": 0.03})
     temporal_weight: float = 4e-3
     auto_close: AutoCloseConfig = AutoCloseConfig()
     low_pass_alpha: float | None = None
