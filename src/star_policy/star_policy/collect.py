@@ -106,7 +106,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--output", required=True, type=Path, help="output directory (replaced)")
     parser.add_argument("--task", default="multi_object_grasping",
-                        help="a task with a scripted expert (config/expert.yaml)")
+                        help="a task with a scripted expert (config/experts/)")
     parser.add_argument("--episodes", type=int, default=8)
     parser.add_argument("--seed", type=int, default=0, help="seed of the first episode")
     parser.add_argument("--render-size", type=int, default=224, help="camera images, square")

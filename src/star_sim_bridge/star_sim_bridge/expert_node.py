@@ -42,7 +42,7 @@ class ExpertNode(Node):
 
     def __init__(self, **node_kwargs):
         super().__init__("star_expert", **node_kwargs)
-        self.config = load_expert_config(self.declare_parameter("config_file", "").value or None)
+        self.config = load_expert_config(self.declare_parameter("config_dir", "").value or None)
         rate = float(self.declare_parameter("rate_hz", contract.CONTROL_RATE_HZ).value)
         self.hold_s = float(self.declare_parameter("hold_s", 1.0).value)
         self.variation_seed = int(self.declare_parameter("variation_seed", 0).value)

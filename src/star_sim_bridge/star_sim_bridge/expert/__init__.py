@@ -4,8 +4,8 @@ the task objects beside the robot's measured state and touch.
 
 Each task has a planner module (:data:`PLANNERS`) whose ``plan(task, first, config, variation,
 geometry)`` returns an :class:`~.base.Expert` for one episode, built from the first
-observation after the reset. Configured in config/expert.yaml; a task without a planner raises
-:class:`NoExpertError`.
+observation after the reset. Configured in config/experts/<task>.yaml (and variation.yaml); a
+task without a planner or configuration raises :class:`NoExpertError`.
 """
 from __future__ import annotations
 
@@ -28,9 +28,15 @@ PLANNERS = {"earbud_flipping": "earbud", "stacked_book_retrieval": "books",
 """Task name -> module of this package with its ``plan`` function."""
 
 
-def load_expert_config(path: str | Path | None = None) -> dict:
-    with open(Path(path) if path else config_path("expert.yaml"), encoding="utf-8") as handle:
-        return yaml.safe_load(handle) or {}
+def load_expert_config(directory: str | Path | None = None) -> dict:
+    """``{task or "variation": settings}`` from the YAML files of ``directory`` (default
+    config/experts/): one file per task, named after it."""
+    folder = Path(directory) if directory else config_path("experts")
+    config = {}
+    for path in sorted(folder.glob("*.yaml")):
+        with open(path, encoding="utf-8") as handle:
+            config[path.stem] = yaml.safe_load(handle) or {}
+    return config
 
 
 def plan_episode(task: TaskSpec, seed: int, first: Observation, config: dict | None = None, *,

@@ -1,6 +1,6 @@
 """Multi-object grasping (only the left hand's can so far): reach beside the object, move in,
 settle, close, lift, carry it over the drop point, open, return. Side grasp configured in
-config/expert.yaml (``palm_normal``, ``finger_direction``, ``grasp_point`` in the hand frame)."""
+config/experts/multi_object_grasping.yaml (``palm_normal``, ``finger_direction``, ``grasp_point`` in the hand frame)."""
 from __future__ import annotations
 
 import numpy as np
@@ -36,7 +36,7 @@ def plan(task: TaskSpec, first: Observation, cfg: dict, variation: Variation,
     steps = [Phase("open", 0.3, {f"{side}_hand": open_hand for side in SIDES})]
     hands = cfg.get("hands") or {}
     if not hands:
-        raise NoExpertError(f"config/expert.yaml: {task.name} lists no hands")
+        raise NoExpertError(f"config/experts/{task.name}.yaml lists no hands")
     for side, hand_cfg in hands.items():
         if side not in SIDES:
             raise NoExpertError(f"expert hand {side!r} is not one of {SIDES}")

@@ -8,7 +8,7 @@ import numpy as np
 
 
 class Variation:
-    """Draws scaled by ``scale`` (config/expert.yaml ``variation.scale``; 1 = as configured)."""
+    """Draws scaled by ``scale`` (config/experts/variation.yaml ``scale``; 1 = as configured)."""
 
     def __init__(self, rng: np.random.Generator, scale: float = 1.0):
         self.rng, self.scale = rng, float(scale)
