@@ -27,12 +27,12 @@ from star_teleop.dataset.reader import episode_paths, open_episode
 TASK = "multi_object_grasping"
 
 
-def test_expert_plan_grasps_the_can_and_drops_it_in_the_trash_can():
+def test_expert_plan_puts_all_four_objects_in_the_trash_can():
     sim = Simulation(SimConfig.load(None, task=TASK, seed=0, realtime=False, tactile_noise=False,
                                     render={"width": 64, "height": 64}))
     expert = plan_episode(sim.task, 0, observe(sim, 0.0))
-    status = rollout(sim, expert.action, 15.0, done=lambda: expert.done)
-    assert expert.done and status.sequence == "01010000"           # left_grasp_2, left_dispose_2
+    status = rollout(sim, expert.action, 40.0, done=lambda: expert.done)
+    assert expert.done and status.sequence == "11111111"           # all 8 subtasks, both hands
     with pytest.raises(NoExpertError, match="no scripted expert for task 'no_expert'"):
         plan_episode(dataclasses.replace(sim.task, name="no_expert"), 0, observe(sim, 0.0))
 
