@@ -86,7 +86,10 @@ def _object(world: ET.Element, obj: dict, top: float) -> None:
     x, y, z = (float(v) for v in obj["pos"])
     body = ET.SubElement(world, "body", name=obj["name"], pos=_fmt([x, y, top + z]),
                          quat=_fmt(obj.get("quat", [1, 0, 0, 0])))
-    ET.SubElement(body, "freejoint", name=f"{obj['name']}_free")
+    # ``damping`` (N s/m and N m s/rad on the free joint) stands in for the rolling resistance
+    # MuJoCo's point contacts lack: a rounded object set down rocks to rest instead of for ever.
+    ET.SubElement(body, "joint", name=f"{obj['name']}_free", type="free",
+                  damping=_fmt(float(obj.get("damping", 0.0))))
     massive = True   # the first collision geom carries the mass (and so the inertia)
     for geom in obj["geoms"]:
         attrs = {"type": geom["type"], "size": _fmt(geom["size"]),

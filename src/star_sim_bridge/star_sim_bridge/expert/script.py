@@ -4,7 +4,8 @@ Each :class:`Phase` moves the commanded 64-dim absolute action from where the pr
 left it to the phase's targets on a minimum-jerk profile (orientations by slerp) over
 ``duration_s``, then holds until its ``until`` condition on the observation holds (or
 ``timeout_s`` passes; a timed-out condition fails the script, so the expert never plays on
-from a state it did not reach). A phase's ``react`` hook may change the command on every tick
+from a state it did not reach, unless the phase does not ``must_hold`` it); ``skip_if`` skips a
+phase whose purpose an earlier one already achieved. A phase's ``react`` hook may change the command on every tick
 from what the robot senses (e.g. tighten a grip until the fingertips feel the object).
 Targets name parts of the action: ``<side>_ee`` (7,) pose in base_link, ``<side>_hand`` (10,);
 a target may also be a function of the observation at the phase's start (a goal that depends
@@ -50,6 +51,8 @@ class Phase:
     until: Condition | None = None
     timeout_s: float = 0.0
     react: React | None = None
+    must_hold: bool = True        # False: after the timeout, go on without the condition
+    skip_if: Condition | None = None   # checked when the phase would start: True skips it
 
 
 def minimum_jerk(s: float) -> float:
@@ -115,9 +118,16 @@ class Script:
             moving = elapsed < phase.duration_s
             if moving or (phase.until is not None and not phase.until(obs)):
                 if not moving and elapsed > phase.duration_s + phase.timeout_s:
-                    self.failure = f"phase {phase.name!r}: condition not met within {phase.timeout_s:g} s"
-                break
+                    if phase.must_hold:
+                        self.failure = (f"phase {phase.name!r}: condition not met within "
+                                        f"{phase.timeout_s:g} s")
+                        break
+                else:
+                    break
             self.index += 1
+            while (self.index < len(self.phases) and self.phases[self.index].skip_if is not None
+                   and self.phases[self.index].skip_if(obs)):
+                self.index += 1
             self._from, self._t0 = self.command.copy(), obs.time_s
             self._goal = self._goal_of(self.index, obs)
         return self.command.astype(np.float32)

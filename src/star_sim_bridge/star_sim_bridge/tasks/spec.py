@@ -11,6 +11,7 @@ A task file describes one scene and how its episode is judged::
     regions: {<name>: {center: [x, y, z], half_size: [hx, hy, hz]}}  # for inside/outside
     objects:                     # free bodies
       - {name, mass, pos: [x, y, z], quat: [w, x, y, z], randomize: {x|y|yaw: [lo, hi]},
+         damping: d,             # optional, on its free joint (rolling resistance stand-in)
          geoms: [{type, size, pos, quat, fromto, rgba, visual: bool}]}
     permute: [object, ...]       # these objects take each other's places at random
     subtasks:                    # in the paper's order; success = every subtask completed
