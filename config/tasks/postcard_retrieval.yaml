@@ -17,8 +17,13 @@ objects:
     mass: 0.01
     pos: [0.53, -0.12, 0.0016]
     randomize: {x: [-0.03, 0.03], y: [-0.05, 0.05], yaw: [-0.5, 0.5]}
+    # Friction 0.5 (paper on wood; was MuJoCo's default 1.0): MuJoCo takes the larger of two
+    # geoms' coefficients, so the card slid on the table at 1.0 and the fingers (1.0 at the
+    # fingertips, 1.2 at the taxels) could not drag it without slipping most of the way; now the
+    # card meets the table at 0.8 (the table's) and the fingers at 1.0-1.2.
     geoms:
-      - {type: box, size: [0.075, 0.05, 0.0015], rgba: [0.95, 0.9, 0.75, 1]}
+      - {type: box, size: [0.075, 0.05, 0.0015], rgba: [0.95, 0.9, 0.75, 1],
+         friction: [0.5, 0.005, 0.0001]}
 
 subtasks:
   - name: slide
