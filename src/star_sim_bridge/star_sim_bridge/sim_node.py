@@ -63,7 +63,7 @@ class SimNode(Node):
                                 tactile_noise=noise, lockstep=lockstep,
                                 lockstep_timeout_s=lockstep_timeout,
                                 render={"width": width or None, "height": height or None})
-        keys = ("clock", "joint_states", "instruction", "episode/status",
+        keys = ("clock", "joint_states", "instruction", "episode/status", "sim/objects",
                 *(f"{s}_arm/ee_pose" for s in SIDES), *(f"{s}_hand/tactile" for s in SIDES),
                 *(f"{c}/image" for c in CAMERAS), *(f"{c}/info" for c in CAMERAS))
         self._pub = {key: contract_publisher(self, key, reliable(qos_for(contract.topic(key)))
