@@ -284,7 +284,8 @@ def stage_policy(episodes: int = 6, train_seconds: float = 120.0, trials: int = 
     root = OUT / "policy"
     shutil.rmtree(root, ignore_errors=True)
     quiet = lambda _line: None  # noqa: E731
-    demos = collect(root / "demos", task="multi_object_grasping", episodes=episodes, log=quiet)
+    demos = collect(root / "demos", task="multi_object_grasping", episodes=episodes, log=quiet,
+                    overwrite=True)
     kept = [e for e in demos["episodes"] if e["kept"]]
     result = Trainer(load_train_config("tiny"), root / "demos" / "dataset", root / "run",
                      log=quiet).run(time_budget_s=train_seconds)

@@ -89,3 +89,28 @@ def test_eval_command_runs_sim_and_policy_and_writes_the_report(tmp_path, capsys
     assert report["episodes"] == 1 and report["trials"][0]["seed"] == 3
     assert report["policy"]["counts"]["chunks"] >= 1 and report["trials"][0]["commands"] > 0
     assert report["command_rate_hz"] <= 31.0              # never above the node's 30 Hz
+
+
+def test_collect_never_deletes_what_it_did_not_write(tmp_path, capsys):
+    from star_policy.collect import main, prepare_output
+    notes = tmp_path / "mine"
+    notes.mkdir()
+    (notes / "notes.txt").write_text("keep me")
+    with pytest.raises(FileExistsError, match="not a star-collect output"):
+        prepare_output(notes, overwrite=True)
+    assert (notes / "notes.txt").read_text() == "keep me"
+    earlier = tmp_path / "earlier"
+    (earlier / "dataset").mkdir(parents=True)
+    (earlier / "collect.json").write_text("{}")
+    with pytest.raises(FileExistsError, match="--overwrite"):
+        prepare_output(earlier, overwrite=False)
+    prepare_output(earlier, overwrite=True)
+    assert list(earlier.iterdir()) == []
+    for argv, message in ((["--output", str(notes)], "not a star-collect output"),
+                          (["--output", str(tmp_path / "new"), "--episodes", "0"], "at least 1"),
+                          (["--output", str(tmp_path / "new"), "--task", "no_such_task"],
+                           "no scripted expert")):
+        with pytest.raises(SystemExit) as exit_info:
+            main(argv)
+        assert exit_info.value.code == 2 and message in capsys.readouterr().err
+    assert (notes / "notes.txt").exists() and not (tmp_path / "new").exists()

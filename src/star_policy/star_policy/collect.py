@@ -3,14 +3,16 @@ no hardware: the sim node, the scripted expert node and the recorder node run in
 on real DDS on sim time (the sim paced at real time, so the expert's 30 Hz commands keep up on
 a loaded CPU; ``--fast``: as fast as the CPU allows); each episode is reset with its own seed,
 recorded to MCAP while the expert plays it, and the kept episodes are exported to the 30 Hz
-HDF5 training dataset (``star-export``'s code). As an operator would, it discards (recorder
-``discard_episode``) the episodes in which the expert completed no subtask, unless
-``--keep-failed``. Prints and writes (``collect.json``) every episode's subtask sequence, so
-what the demonstrations achieve is on record.
+HDF5 training dataset (``star-export``'s code). Several tasks (``--task a,b`` or ``all``) make
+one multi-task dataset. As an operator would, it discards (recorder ``discard_episode``) the
+episodes in which the expert completed no subtask, unless ``--keep-failed``. Prints and writes
+(``collect.json``) every episode's subtask sequence, so what the demonstrations achieve is on
+record. The output directory must be new, empty or a previous output of star-collect (which
+``--overwrite`` replaces): nothing else is ever deleted.
 
 ::
 
-    star-collect --output out/demos --episodes 8 [--task multi_object_grasping] [--seed 0]
+    star-collect --output out/demos --episodes 8 [--task all] [--seed 0] [--variation-seed 0]
 
 Layout: ``<output>/episodes/<name>/`` (recorded MCAP), ``<output>/dataset/`` (for star-train).
 """
@@ -35,31 +37,71 @@ from .simulation import SIM_TIME, SimSession, call, wait_for
 REPORT = "collect.json"
 
 
-def collect(output: str | Path, *, task: str, episodes: int, seed: int = 0,
+def task_list(spec: str) -> list[str]:
+    """``"all"`` or a comma-separated list -> task names with an expert; unknown ones raise."""
+    from star_sim_bridge.expert import PLANNERS, load_expert_config
+    from star_sim_bridge.tasks.spec import available_tasks
+
+    experts = sorted(t for t in load_expert_config() if t in PLANNERS)
+    tasks = experts if spec.strip() == "all" else [t.strip() for t in spec.split(",") if t.strip()]
+    unknown = [t for t in tasks if t not in experts]
+    if unknown or not tasks:
+        raise ValueError(f"no scripted expert for {unknown or spec!r}; tasks with one: {experts} "
+                         f"(all tasks: {available_tasks()})")
+    return tasks
+
+
+def prepare_output(output: Path, overwrite: bool) -> None:
+    """Refuse a directory that holds anything but a previous star-collect output; replace that
+    only with ``overwrite``."""
+    if output.exists() and any(output.iterdir()):
+        ours = (output / REPORT).is_file() and {p.name for p in output.iterdir()} <= {
+            REPORT, "episodes", "dataset"}
+        if not ours:
+            raise FileExistsError(f"{output} is not empty and not a star-collect output: "
+                                  "choose a new directory")
+        if not overwrite:
+            raise FileExistsError(f"{output} holds an earlier star-collect output: pass "
+                                  "--overwrite to replace it")
+        for name in ("episodes", "dataset"):
+            shutil.rmtree(output / name, ignore_errors=True)
+        (output / REPORT).unlink()
+
+
+def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, seed: int = 0,
             render_size: int = 224, keep_failed: bool = False, realtime: bool = True,
-            timeout_s: float = 300.0, log=print) -> dict:
-    """Record ``episodes`` expert episodes (seeds ``seed``, ``seed + 1``, ...) and export the
-    kept ones; returns the report (also written to ``<output>/collect.json``)."""
+            variation_seed: int = 0, overwrite: bool = False, timeout_s: float = 300.0,
+            log=print) -> dict:
+    """Record ``episodes`` expert episodes of each task (seeds ``seed``, ``seed + 1``, ...) and
+    export the kept ones into one dataset; returns the report (also written to
+    ``<output>/collect.json``)."""
     from star_sim_bridge.expert_node import ExpertNode
     from star_teleop.dataset.export import export_episode, write_dataset_index
     from star_teleop.dataset.settings import ExportSettings
     from star_teleop.record_node import RecorderNode
 
+    if episodes < 1:
+        raise ValueError(f"episodes must be at least 1, got {episodes}")
+    tasks = [task] if isinstance(task, str) else list(task)
     output = Path(output)
-    shutil.rmtree(output, ignore_errors=True)
-    report = {"task": task, "source": "scripted expert (star_sim_bridge.expert)", "episodes": []}
-    with SimSession(task=task, seed=seed, render_size=render_size, realtime=realtime) as session:
-        expert = session.add(ExpertNode(context=session.context, parameter_overrides=[SIM_TIME]))
-        session.add(RecorderNode(context=session.context, parameter_overrides=[
+    prepare_output(output, overwrite)
+    report = {"tasks": tasks, "source": "scripted expert (star_sim_bridge.expert)",
+              "variation_seed": variation_seed, "realtime": realtime, "episodes": []}
+    with SimSession(task=tasks[0], seed=seed, render_size=render_size, realtime=realtime) as session:
+        expert = session.add(ExpertNode(context=session.context, parameter_overrides=[
+            SIM_TIME, Parameter("variation_seed", value=int(variation_seed))]))
+        recorder = session.add(RecorderNode(context=session.context, parameter_overrides=[
             SIM_TIME, Parameter("output_dir", value=str(output / "episodes")),
-            Parameter("task", value=task), Parameter("operator", value="scripted_expert"),
+            Parameter("task", value=tasks[0]), Parameter("operator", value="scripted_expert"),
             Parameter("min_free_space_mb", value=100.0)]))
         trigger = contract.service_class(SERVICES["recorder/start"].srv_type)
         clients = {key: session.probe.create_client(trigger, SERVICES[key].name)
                    for key in ("recorder/start", "recorder/stop", "recorder/discard")}
-        for k in range(episodes):
+        total = len(tasks) * episodes
+        for n, (name, k) in enumerate((t, k) for t in tasks for k in range(episodes)):
             wall = time.monotonic()
-            start = session.reset(task, seed + k, timeout_s).episode_start_ns   # drops older plans
+            recorder.set_parameters([Parameter("task", value=name)])
+            start = session.reset(name, seed + k, timeout_s).episode_start_ns   # drops older plans
             wait_for(lambda: expert.playing == start or (expert.refused or (0,))[0] == start,
                      timeout_s, "the expert's plan")
             if expert.playing != start:
@@ -77,20 +119,22 @@ def collect(output: str | Path, *, task: str, episodes: int, seed: int = 0,
             if not stopped.success:
                 raise RuntimeError(f"{end} failed: {stopped.message}")
             sim_s = (session.now_ns() - start_ns) / 1e9
-            entry = {"seed": seed + k, "mcap": started.message if keep else None,
+            entry = {"task": name, "seed": seed + k, "mcap": started.message if keep else None,
                      "kept": keep, "sequence": status.sequence,
                      "task_completion_rate": status.task_completion_rate,
                      "success": status.success, "sim_s": round(sim_s, 2),
                      "wall_s": round(time.monotonic() - wall, 2)}
             report["episodes"].append(entry)
-            log(f"[collect] episode {k + 1}/{episodes} seed {seed + k}: subtasks "
+            log(f"[collect] episode {n + 1}/{total} {name} seed {seed + k}: subtasks "
                 f"{status.sequence} (TCR {status.task_completion_rate:.2f}), {sim_s:.1f} sim s in "
                 f"{entry['wall_s']:.1f} s{'' if keep else ', discarded'}")
+    report["success_rate"] = {t: sum(e["success"] for e in report["episodes"] if e["task"] == t)
+                              / episodes for t in tasks}
     settings = ExportSettings.from_file()
     dataset = output / "dataset"
     kept = [e for e in report["episodes"] if e["kept"]]
     if not kept:
-        raise RuntimeError(f"the expert completed no subtask in any of the {episodes} episodes")
+        raise RuntimeError(f"the expert completed no subtask in any of the {total} episodes")
     for entry in kept:
         entry["frames"] = export_episode(entry["mcap"], dataset, settings, progress=False).frames
     index = write_dataset_index(dataset, settings)
@@ -104,22 +148,38 @@ def collect(output: str | Path, *, task: str, episodes: int, seed: int = 0,
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="star-collect", description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--output", required=True, type=Path, help="output directory (replaced)")
-    parser.add_argument("--task", default="multi_object_grasping",
-                        help="a task with a scripted expert (config/experts/)")
-    parser.add_argument("--episodes", type=int, default=8)
-    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode")
+    parser.add_argument("--output", required=True, type=Path,
+                        help="output directory: new, empty, or an earlier star-collect output")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace an earlier star-collect output in --output")
+    parser.add_argument("--task", default="all",
+                        help="'all' (every task with a scripted expert, config/experts/) or a "
+                             "comma-separated list")
+    parser.add_argument("--episodes", type=int, default=8, help="episodes per task")
+    parser.add_argument("--seed", type=int, default=0, help="scene seed of the first episode")
+    parser.add_argument("--variation-seed", type=int, default=0,
+                        help="seed of the demonstrations' own variation (timing, offsets)")
     parser.add_argument("--render-size", type=int, default=224, help="camera images, square")
     parser.add_argument("--keep-failed", action="store_true",
                         help="keep episodes in which the expert completed no subtask")
     parser.add_argument("--fast", action="store_true",
                         help="run the sim as fast as the CPU allows (default: real time)")
     args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    if args.episodes < 1:
+        parser.error("--episodes must be at least 1")
+    try:
+        tasks = task_list(args.task)
+        prepare_output(args.output, args.overwrite)
+    except (ValueError, FileExistsError) as exc:
+        parser.error(str(exc))
     force_localhost_discovery()
     claim_domain_id()
-    collect(args.output, task=args.task, episodes=args.episodes, seed=args.seed,
-            render_size=args.render_size, keep_failed=args.keep_failed,
-            realtime=not args.fast)
+    report = collect(args.output, task=tasks, episodes=args.episodes, seed=args.seed,
+                     render_size=args.render_size, keep_failed=args.keep_failed,
+                     realtime=not args.fast, variation_seed=args.variation_seed,
+                     overwrite=True)
+    for name, rate in report["success_rate"].items():
+        print(f"[collect] {name}: {rate * args.episodes:.0f} of {args.episodes} episodes succeeded")
     return 0
 
 

@@ -55,8 +55,8 @@ class RecorderNode(Node):
                                   "flush_period_s", "fsync", "chunk_crc", "queue_max_mb",
                                   "min_free_space_mb")}
         self.settings = base.with_overrides(**overrides)
-        self._task = self.declare_parameter("task", "")
-        self._operator = self.declare_parameter("operator", "")
+        self.declare_parameter("task", "")
+        self.declare_parameter("operator", "")
         self._instruction = ""
 
         sub_group = MutuallyExclusiveCallbackGroup()
@@ -130,8 +130,9 @@ class RecorderNode(Node):
 
     # -- services ---------------------------------------------------------------------------
     def _info(self) -> EpisodeInfo:
-        return EpisodeInfo(task=str(self._task.value), instruction=self._instruction,
-                           operator=str(self._operator.value))
+        # get_parameter: the values set since the node started (set_parameters replaces them)
+        return EpisodeInfo(task=str(self.get_parameter("task").value), instruction=self._instruction,
+                           operator=str(self.get_parameter("operator").value))
 
     def _start(self, request, response):
         self._update_graph()
