@@ -114,3 +114,10 @@ def test_collect_never_deletes_what_it_did_not_write(tmp_path, capsys):
             main(argv)
         assert exit_info.value.code == 2 and message in capsys.readouterr().err
     assert (notes / "notes.txt").exists() and not (tmp_path / "new").exists()
+
+
+def test_wilson_interval_matches_the_textbook_values():
+    from star_policy.evaluation.metrics import wilson_interval
+    assert wilson_interval(18, 20) == pytest.approx((0.699, 0.972), abs=1e-3)
+    assert wilson_interval(0, 20) == pytest.approx((0.0, 0.161), abs=1e-3)
+    assert wilson_interval(20, 20)[1] == 1.0 and wilson_interval(0, 0) == (0.0, 1.0)

@@ -7,6 +7,8 @@
 """
 from __future__ import annotations
 
+import math
+
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -35,6 +37,17 @@ class EpisodeResult:
                 "subtasks": dict(zip(s.subtasks, s.completed)), "sim_s": round(self.sim_s, 3),
                 "wall_s": round(self.wall_s, 3), "commands": self.commands,
                 "command_rate_hz": round(self.command_rate_hz, 2), **self.extra}
+
+
+def wilson_interval(successes: float, trials: int, z: float = 1.96) -> tuple[float, float]:
+    """The Wilson score interval (95 % for z = 1.96) of a rate ``successes / trials``: honest at
+    small counts and at 0 or 1, where the normal approximation collapses to a point."""
+    if trials <= 0:
+        return 0.0, 1.0
+    p = successes / trials
+    centre = (p + z * z / (2 * trials)) / (1 + z * z / trials)
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
+    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def summarize(results: Sequence[EpisodeResult]) -> dict:
