@@ -8,12 +8,12 @@ object: earbud
 open_hand: [1.59, -0.02, 0.023, 0.0, 0.0, 0.0, 0.348, 1.5, 1.5, 1.5]
 closed_hand: [1.59, -0.02, 0.318, 0.0, 0.0, 0.0, 0.672, 1.5, 1.5, 1.5]
 toward_tip: 0.006            # the pinch is taken this far from the pad centres toward the tips
-grip_n: 3.0                  # squeeze until the weaker pad reads this force (touch)
+grip_n: 2.0                  # squeeze until the weaker pad reads this force (touch)
 approach_yaw_deg: 197        # horizontal direction from the earbud to the wrist
 approach_elevation_deg: 80   # of the pinch -> wrist direction above the table
 table_clearance_m: 0.002     # fingers at least this far above the table top
 lift_m: 0.03
-press_m: 0.001               # set down this much lower, so the table turns the earbud
+press_m: 0.003               # set down this much lower, so the table turns the earbud
 roll_speed_m_s: 0.02
 roll_max_m: 0.07
 rolled_deg: 170              # roll until the earbud's top has turned this far, or as far as it goes

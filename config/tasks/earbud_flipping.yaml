@@ -9,21 +9,21 @@ table: {center: [0.62, 0.0], half_size: [0.28, 0.55], height: 0.72}
 sequential: true
 
 objects:
-  # A real earbud's size and shape (an AirPods Pro 2 bud is 31 x 22 x 24 mm, 5.3 g): a 29 x 24 x 24 mm
+  # A real earbud's size and shape (an AirPods Pro 2 bud is 31 x 22 x 24 mm, 5.3 g): a 29 x 25 x 23 mm
   # rounded body (an ellipsoid) and a nozzle. An earlier 12 mm tall body sat below what the
   # fingertip pads reach (with the finger ends on the table the pad centres are 11 mm up, so a
   # pinch closed above it). The nozzle is drawn but does not collide (it would sit under a
   # fingertip at some yaws).
   - name: earbud
     mass: 0.0055
-    pos: [0.50, -0.24, 0.0122]     # on the table top (z above the top), lying flat
+    pos: [0.50, -0.24, 0.0117]     # on the table top (z above the top), lying flat
     damping: 0.00002               # rolling resistance: set down, it rocks to rest in ~0.2 s
     randomize: {x: [-0.04, 0.04], y: [-0.04, 0.04], yaw: [-3.1416, 3.1416]}
     geoms:
-      - {type: ellipsoid, size: [0.0145, 0.012, 0.012], rgba: [0.95, 0.95, 0.95, 1]}
+      - {type: ellipsoid, size: [0.0145, 0.0125, 0.0115], rgba: [0.95, 0.95, 0.95, 1]}
       - {type: capsule, fromto: [0.013, 0, -0.004, 0.022, 0, -0.004], size: [0.0035],
          rgba: [0.85, 0.85, 0.85, 1], visual: true}
-      - {type: cylinder, size: [0.0065, 0.0004], pos: [0, 0, 0.0117], rgba: [0.1, 0.3, 0.8, 1],
+      - {type: cylinder, size: [0.0065, 0.0004], pos: [0, 0, 0.0112], rgba: [0.1, 0.3, 0.8, 1],
          visual: true}            # the blue speaker mesh marks the face that starts up
 
 subtasks:

@@ -104,7 +104,7 @@ def plan(task: TaskSpec, first: Observation, cfg: dict, variation: Variation,
         turn = {"rotation": rotation, "point": None}
 
         def flipped(o: Observation) -> bool:
-            return tilt_deg(o.objects[name]) >= float(cfg["flipped_deg"])
+            return not cfg.get("turn", True) or tilt_deg(o.objects[name]) >= float(cfg["flipped_deg"])
 
         def firm(o: Observation, command: np.ndarray) -> np.ndarray:
             grip.target_n = float(cfg["carry_grip_n"])
