@@ -7,31 +7,40 @@ object: earbud
 # fingers curled out of the way.
 open_hand: [1.59, -0.02, 0.023, 0.0, 0.0, 0.0, 0.348, 1.5, 1.5, 1.5]
 closed_hand: [1.59, -0.02, 0.318, 0.0, 0.0, 0.0, 0.672, 1.5, 1.5, 1.5]
+geometry_closure: 0.45       # the closure at which the pads touch the 29 mm long earbud (hand rotation)
 toward_tip: 0.006            # the pinch is taken this far from the pad centres toward the tips
-grip_n: 2.0                  # squeeze until the weaker pad reads this force (touch)
-approach_yaw_deg: 197        # horizontal direction from the earbud to the wrist
+grip_n: 2.0                  # squeeze until the weaker pad reads this force (touch) to lift
+roll_grip_n: 0.3             # and this lightly while rolling
+# The pinch axis lies along the earbud's long axis; the wrist on the side of it nearest this yaw
+# (horizontal direction from the earbud to the wrist), the thumb on the side the arm reaches:
+approach_yaw_deg: 197
+thumb_first_yaw_deg: [180, 360]   # wrist yaws with the pinch axis cross(up, wrist); else reversed
 approach_elevation_deg: 80   # of the pinch -> wrist direction above the table
-table_clearance_m: 0.002     # fingers at least this far above the table top
-lift_m: 0.03
-press_m: 0.003               # set down this much lower, so the table turns the earbud
-roll_speed_m_s: 0.02
+pinch_dz_m: 0.002            # pinch this far above the earbud's centre: the pads touch it near their tips
+table_clearance_m: 0.0005    # fingertips at least this far above the table top
+lift_m: 0.015
+press_m: 0.0003              # the earbud's lowest point this far into the table while rolling
+roll_speed_m_s: 0.015        # the pinch moves along the table at this speed
 roll_max_m: 0.07
-rolled_deg: 170              # roll until the earbud's top has turned this far, or as far as it goes
-flipped_deg: 160             # turned over: done (and no lift-and-turn needed)
-carry_grip_n: 3.0            # else lift it, turn the hand by what is left, put it down
-turn_height_m: 0.04
-turn_margin_deg: 5
-drop_m: 0.003                # release with the earbud's face this far above the table
-t_turn: 1.5
+height_gain: 0.5             # per tick, of the way to the servoed pinch height
+lean_deg: 5                  # roll the way the earbud leans when it leans more than this,
+roll_default: 1              # else along +cross(axis, up) (1) or against it (-1)
+rolled_deg: 170              # roll until the earbud's top has turned this far
+flipped_deg: 160             # turned over: done
 retreat_m: 0.06
 attempts: 3
 t_reach: 2.0
 t_descend: 1.2
 t_close: 0.8
-t_lift: 1.0
+t_lift: 0.8
+t_set_down: 0.5
 t_release: 0.6
 t_retreat: 1.0
 vary:                        # per-episode variation (config/experts/variation.yaml scale)
-  approach_yaw_deg: 10
+  axis_yaw_deg: 6            # pinch axis off the earbud's long axis
   approach_elevation_deg: 4
-  pinch_offset_m: 0.002
+  pinch_offset_m: 0.001      # along the axle and across it
+  grip_n: 0.3
+  roll_grip_n: 0.05
+  press_m: 0.0001
+  roll_speed_m_s: 0.003

@@ -1,21 +1,36 @@
-"""Earbud flipping: pinch the earbud across its middle with the thumb and index pads, lift it
-(grasp), set it back down, and roll it over on the table like a wheel on its axle: the pinch
-holds it at two points on its sides, so it turns freely about the pinch axis while the hand
-moves along the table and the table's friction turns it (in-hand rotation against the
-environment). The roll goes on until the earbud has turned over (ground truth from the sim);
-then the fingers open (release). The pinch closes by touch (PinchGrip): the expert feels the
-earbud between its pads, as the operator does. A failed attempt is retried from where the
-earbud lies.
+"""Earbud flipping: pinch the earbud across its length with the thumb and index pads, lift it
+(grasp), set it back down and roll it over on the table on the pinch axle (rotate), let go
+(release).
+
+The pinch is an axle: two pads on the earbud's two round ends hold it at a few taxel contacts
+close to the axis through them, so it turns about that axis against little friction torque,
+while any other rotation is held. Set down with its side on the table and carried along the
+table, perpendicular to the axle, the earbud rolls like a wheel: the table's friction at its
+lowest point turns it about the axle (in-hand rotation against the environment). Rolling about
+the long axis, its cross-section is nearly round (25 x 23 mm), so it rolls at an almost
+constant height. The press must stay light: the table's push and the slant of the pads (they
+meet at ~13 deg, so a squeeze pushes the earbud toward the palm) slide the earbud up between
+the pads while the contacts slip about the axle, and the fingertips, which reach ~9 mm below
+the pinch, cannot follow it down to the table for long.
+
+What the expert senses: touch (the pinch closes until the weaker of the thumb and index pads
+reads the target force, :class:`~.grip.PinchGrip`, and keeps it so while the earbud turns
+between them), the measured hand (end-effector pose and finger joints: where the pinch is) and
+the sim's ground truth of the earbud's pose: the roll keeps the earbud's lowest point a fraction
+of a millimetre into the table from where it really is between the pads, follows its turn in
+the direction it already leans, and goes on until it has turned over. A failed attempt is
+retried from where the earbud lies; an earbud that turned over without being held is left
+alone. Configured in config/experts/earbud_flipping.yaml.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from star_msgs_py import rotations
-from star_msgs_py.vectors import EE_SLICES
+from star_msgs_py.vectors import EE_SLICES, HAND_SLICES
 
 from ..tasks.spec import TaskSpec
-from .base import Attempts, Expert
+from .base import Attempts, Expert, NoExpertError
 from .grip import PinchGrip
 from .hand_geometry import HandGeometry
 from .script import Observation, Phase, Script
@@ -42,126 +57,177 @@ def lowest_point_below(pose: np.ndarray, semi_axes: np.ndarray) -> float:
     return float(np.sqrt(np.sum((down * semi_axes) ** 2)))
 
 
-def plan(task: TaskSpec, first: Observation, cfg: dict, variation: Variation,
-         geometry: HandGeometry) -> Expert:
-    side, name = cfg["hand"], cfg["object"]
-    ee, hand_key = f"{side}_ee", f"{side}_hand"
-    top = float(task.table["height"])
-    open_q, closed_q = (np.asarray(cfg[k], dtype=float) for k in ("open_hand", "closed_hand"))
-    toward_tip = float(cfg["toward_tip"])
-    body = next(o for o in task.objects if o["name"] == name)
-    semi_axes = np.asarray(body["geoms"][0]["size"], dtype=float)   # the rounded body
+def horizontal(vector: np.ndarray) -> np.ndarray:
+    """The unit vector along ``vector``'s horizontal part."""
+    flat = np.array([vector[0], vector[1], 0.0])
+    return flat / np.linalg.norm(flat)
 
-    def attempt(obs: Observation, k: int, start: np.ndarray) -> Script:
-        center = obs.objects[name][:3]
-        yaw = np.radians(variation.value(cfg["approach_yaw_deg"], cfg["vary"]["approach_yaw_deg"]))
-        toward_hand = np.array([np.cos(yaw), np.sin(yaw), 0.0])
-        elevation = np.radians(variation.value(cfg["approach_elevation_deg"],
-                                               cfg["vary"]["approach_elevation_deg"]))
-        approach = np.cos(elevation) * toward_hand + np.sin(elevation) * UP
-        axis = np.cross(UP, toward_hand)
-        current = rotations.to_matrix(start[EE_SLICES[side]][3:])
-        rotation = max((geometry.pinch_rotation(side, open_q, s * axis, approach, toward_tip=toward_tip)
-                        for s in (1.0, -1.0)), key=lambda r: np.trace(r.T @ current))   # the nearer
-        clearance = geometry.clearance_below_pinch(side, open_q, rotation, toward_tip=toward_tip)
-        pinch = center + variation.offset(cfg["vary"]["pinch_offset_m"]) * [1.0, 1.0, 0.0]
-        pinch[2] = max(center[2], top + clearance + float(cfg["table_clearance_m"]))
 
-        grip = PinchGrip(side, open_q, closed_q, target_n=float(cfg["grip_n"]))
+class Planner:
+    """The attempts of one episode: configuration, the episode's variation, hand geometry."""
 
-        def at(point: np.ndarray) -> np.ndarray:
-            """The EE pose putting the pinch of the hand as it is now closed at ``point``."""
-            return geometry.ee_for_pinch(side, grip.hand(), rotation, point, toward_tip=toward_tip)
+    def __init__(self, task: TaskSpec, cfg: dict, variation: Variation, geometry: HandGeometry):
+        self.cfg, self.geo = cfg, geometry
+        self.side, self.name = cfg["hand"], cfg["object"]
+        body = next((o for o in task.objects if o["name"] == self.name), None)
+        if body is None:
+            raise NoExpertError(f"task {task.name!r} has no object {self.name!r}")
+        self.semi_axes = np.asarray(body["geoms"][0]["size"], dtype=float)   # the rounded body
+        self.top = float(task.table["height"])
+        self.open_q, self.closed_q = (np.asarray(cfg[k], dtype=float) for k in ("open_hand", "closed_hand"))
+        self.grip_q = self.open_q + float(cfg["geometry_closure"]) * (self.closed_q - self.open_q)
+        self.toward_tip = float(cfg["toward_tip"])
+        vary = cfg["vary"]
+        # per-episode variation, drawn once: where and how the hand pinches and rolls
+        self.axis_yaw = np.radians(variation.value(0.0, vary["axis_yaw_deg"]))
+        self.elevation = np.radians(variation.value(cfg["approach_elevation_deg"],
+                                                    vary["approach_elevation_deg"]))
+        self.offset = variation.offset(vary["pinch_offset_m"], dims=2)   # along the axle, across
+        self.grip_n = variation.value(cfg["grip_n"], vary["grip_n"])
+        self.roll_grip_n = variation.value(cfg["roll_grip_n"], vary["roll_grip_n"])
+        self.press = variation.value(cfg["press_m"], vary["press_m"])
+        self.speed = variation.value(cfg["roll_speed_m_s"], vary["roll_speed_m_s"])
+        self.durations = {k: variation.duration(float(cfg[k])) for k in
+                          ("t_reach", "t_descend", "t_close", "t_lift", "t_set_down", "t_release",
+                           "t_retreat")}
+
+    # -- geometry ------------------------------------------------------------------------------
+    def pinch_rotation(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(hand rotation, pinch axis): the pinch axis along the earbud's long axis (turned by
+        this episode's variation), the wrist on the side nearest the configured approach yaw,
+        thumb and index on the sides the arm reaches (config ``thumb_first_yaw_deg``)."""
+        axis = rotation_about(UP, self.axis_yaw) @ horizontal(rotations.to_matrix(pose[3:])[:, 0])
+        wrist = np.cross(UP, axis)
+        preferred = np.radians(float(self.cfg["approach_yaw_deg"]))
+        if np.dot(wrist[:2], [np.cos(preferred), np.sin(preferred)]) < 0.0:
+            wrist = -wrist
+        yaw = np.degrees(np.arctan2(wrist[1], wrist[0])) % 360.0
+        low, high = self.cfg["thumb_first_yaw_deg"]       # wrist yaws where the pinch axis is
+        sign = 1.0 if low <= yaw <= high else -1.0         # cross(up, wrist), else its opposite
+        axis = sign * np.cross(UP, wrist)
+        approach = np.cos(self.elevation) * wrist + np.sin(self.elevation) * UP
+        rotation = self.geo.pinch_rotation(self.side, self.grip_q, axis, approach,
+                                           toward_tip=self.toward_tip)
+        return rotation, axis
+
+    def pinch_in_hand(self, hand: np.ndarray) -> np.ndarray:
+        return self.geo.pinch(self.side, hand, toward_tip=self.toward_tip)[0]
+
+    def ee_at(self, hand: np.ndarray, rotation: np.ndarray, point: np.ndarray) -> np.ndarray:
+        """EE pose putting the pinch of ``hand`` (10,) at ``point``."""
+        return self.geo.ee_for_pinch(self.side, hand, rotation, point, toward_tip=self.toward_tip)
+
+    def pinch_now(self, obs: Observation) -> np.ndarray:
+        """Where the pinch is, from the measured EE pose and finger joints."""
+        pose = obs.state[EE_SLICES[self.side]]
+        return pose[:3] + rotations.to_matrix(pose[3:]) @ self.pinch_in_hand(obs.state[HAND_SLICES[self.side]])
+
+    def gap(self, obs: Observation) -> float:
+        """Height of the earbud's lowest point above the table (negative: pressed into it)."""
+        pose = obs.objects[self.name]
+        return float(pose[2] - lowest_point_below(pose, self.semi_axes) - self.top)
+
+    def floor(self, hand: np.ndarray, rotation: np.ndarray) -> float:
+        """The lowest the pinch may go: the fingertips a margin above the table."""
+        return self.top + float(self.cfg["table_clearance_m"]) + self.geo.clearance_below_pinch(
+            self.side, hand, rotation, toward_tip=self.toward_tip)
+
+    def flipped(self, obs: Observation) -> bool:
+        return tilt_deg(obs.objects[self.name]) >= float(self.cfg["flipped_deg"])
+
+    # -- the attempt ---------------------------------------------------------------------------
+    def attempt(self, obs: Observation, k: int, start: np.ndarray) -> Script:
+        cfg, d = self.cfg, self.durations
+        ee, hand_key = f"{self.side}_ee", f"{self.side}_hand"
+        pose = obs.objects[self.name]
+        if self.flipped(obs):          # turned over without a roll: nothing honest left to do
+            return Script(start, [])
+        rotation, axis = self.pinch_rotation(pose)
+        across = np.cross(axis, UP)
+        pinch = pose[:3] + self.offset[0] * axis + self.offset[1] * across
+        pinch[2] = max(pose[2] + float(cfg["pinch_dz_m"]), self.floor(self.open_q, rotation))
+        grip = PinchGrip(self.side, self.open_q, self.closed_q, target_n=self.grip_n)
+
+        def at(point: np.ndarray):
+            return self.ee_at(grip.hand(), rotation, point)
 
         def holding_at(point: np.ndarray):
             """A react: squeeze by touch and keep the (moving) pinch at ``point``."""
             def react(o: Observation, command: np.ndarray) -> np.ndarray:
                 command = grip.squeeze(o, command)
-                command[EE_SLICES[side]] = at(point)
+                command[EE_SLICES[self.side]] = at(point)
                 return command
             return react
-        roll_dir = toward_hand if cfg.get("roll_toward_hand") else -toward_hand
-        rolled = {"t0": None, "m": 0.0}
-        speed, longest = float(cfg["roll_speed_m_s"]), float(cfg["roll_max_m"])
-        down = pinch - [0.0, 0.0, float(cfg["press_m"])]
 
-        lowest = top + clearance + 0.001
+        def set_down(o: Observation) -> np.ndarray:
+            """Lower the pinch until the earbud's lowest point is just pressed into the table."""
+            point = self.pinch_now(o) - [0.0, 0.0, self.gap(o) + self.press]
+            point[2] = max(point[2], self.floor(o.state[HAND_SLICES[self.side]], rotation))
+            return self.ee_at(o.state[HAND_SLICES[self.side]], rotation, point)
 
-        def roll(o: Observation, command: np.ndarray) -> np.ndarray:
-            """Move along the table, raising or lowering the hand so the earbud keeps touching it
-            (its centre at the height its lowest point allows, from the ground truth)."""
-            rolled["t0"] = o.time_s if rolled["t0"] is None else rolled["t0"]
-            rolled["m"] = min(speed * (o.time_s - rolled["t0"]), longest)
-            pose = o.objects[name]
-            error = top + lowest_point_below(pose, semi_axes) - float(cfg["press_m"]) - pose[2]
-            rolled["z"] = max(rolled.get("z", down[2]) + 0.3 * error, lowest)
-            command = command.copy()
-            point = down + rolled["m"] * roll_dir
-            point[2] = rolled["z"]
-            command[EE_SLICES[side]] = at(point)
-            return grip.squeeze(o, command)
+        def retreat(o: Observation) -> np.ndarray:
+            return self.ee_at(o.state[HAND_SLICES[self.side]], rotation,
+                              self.pinch_now(o) + [0.0, 0.0, float(cfg["retreat_m"])])
 
-        turn = {"rotation": rotation, "point": None}
-
-        def flipped(o: Observation) -> bool:
-            return not cfg.get("turn", True) or tilt_deg(o.objects[name]) >= float(cfg["flipped_deg"])
-
-        def firm(o: Observation, command: np.ndarray) -> np.ndarray:
-            grip.target_n = float(cfg["carry_grip_n"])
-            return grip.squeeze(o, command)
-
-        def pinch_now(o: Observation) -> np.ndarray:
-            """Where the pinch is, from the EE pose measured now."""
-            pose = o.state[EE_SLICES[side]]
-            point, _ = geometry.pinch(side, grip.hand(), toward_tip=toward_tip)
-            return pose[:3] + rotations.to_matrix(pose[3:]) @ point
-
-        def lifted_from(o: Observation) -> np.ndarray:
-            turn["point"] = pinch_now(o) + [0.0, 0.0, float(cfg["turn_height_m"])]
-            return geometry.ee_for_pinch(side, grip.hand(), rotation, turn["point"], toward_tip=toward_tip)
-
-        def turned(o: Observation) -> np.ndarray:
-            """Turn the hand about the roll's axis through the pinch, by what the roll left."""
-            left = np.radians(180.0 + float(cfg["turn_margin_deg"]) - tilt_deg(o.objects[name]))
-            turn["rotation"] = rotation_about(np.cross(UP, roll_dir), max(left, 0.0)) @ rotation
-            return geometry.ee_for_pinch(side, grip.hand(), turn["rotation"], turn["point"],
-                                         toward_tip=toward_tip)
-
-        def placed(o: Observation) -> np.ndarray:
-            """Lower until the earbud's face is just above the table."""
-            pose = o.objects[name]
-            gap = pose[2] - lowest_point_below(pose, semi_axes) - top - float(cfg["drop_m"])
-            clearance = geometry.clearance_below_pinch(side, grip.hand(), turn["rotation"],
-                                                       toward_tip=toward_tip)
-            point = turn["point"] - [0.0, 0.0, min(gap, turn["point"][2] - top - clearance - 0.002)]
-            turn["point"] = point
-            return geometry.ee_for_pinch(side, grip.hand(), turn["rotation"], point, toward_tip=toward_tip)
-
-        def up_from(o: Observation) -> np.ndarray:
-            """Straight up from where the pinch is."""
-            return geometry.ee_for_pinch(side, grip.hand(), turn["rotation"],
-                                         pinch_now(o) + [0.0, 0.0, float(cfg["retreat_m"])],
-                                         toward_tip=toward_tip)
-
-        d = variation.duration
         touching = lambda o: min(grip.forces(o)) >= 0.5 * grip.target_n   # noqa: E731
+        roll = Roll(self, grip, rotation, axis)
         return Script(start, [
-            Phase("reach", d(cfg["t_reach"]), {hand_key: open_q, ee: at(pinch + [0.0, 0.0, 0.05])}),
-            Phase("descend", d(cfg["t_descend"]), {ee: at(pinch)}),
-            Phase("close", d(cfg["t_close"]), until=touching, timeout_s=1.5,
-                  react=holding_at(pinch)),
-            Phase("lift", d(cfg["t_lift"]), {ee: lambda o: at(pinch + [0.0, 0.0, float(cfg["lift_m"])])},
+            Phase("reach", d["t_reach"], {hand_key: self.open_q, ee: at(pinch + [0.0, 0.0, 0.05])}),
+            Phase("descend", d["t_descend"], {ee: at(pinch)}),
+            Phase("close", d["t_close"], until=touching, timeout_s=1.5, react=holding_at(pinch)),
+            Phase("lift", d["t_lift"], {ee: lambda o: at(pinch + [0.0, 0.0, float(cfg["lift_m"])])},
                   react=grip.squeeze),
-            Phase("set down", d(cfg["t_lift"]), {ee: lambda o: at(down)}, react=grip.squeeze),
-            Phase("roll", 0.0, until=lambda o: tilt_deg(o.objects[name]) >= cfg["rolled_deg"],
-                  timeout_s=longest / speed + 0.5, react=roll, must_hold=False),
-            Phase("lift it", d(cfg["t_lift"]), {ee: lambda o: lifted_from(o)}, react=firm,
-                  skip_if=flipped),
-            Phase("turn it", d(cfg["t_turn"]), {ee: turned}, react=firm, skip_if=flipped),
-            Phase("put it down", d(cfg["t_lift"]), {ee: placed}, react=firm, skip_if=flipped),
-            Phase("release", d(cfg["t_release"]), {hand_key: open_q}, react=grip.release),
-            Phase("retreat", d(cfg["t_retreat"]), {ee: lambda o: up_from(o)}),
+            Phase("set down", d["t_set_down"], {ee: set_down}, react=grip.squeeze),
+            Phase("roll", 0.0, until=lambda o: tilt_deg(o.objects[self.name]) >= cfg["rolled_deg"],
+                  timeout_s=float(cfg["roll_max_m"]) / self.speed + 1.0, react=roll, must_hold=False),
+            Phase("release", d["t_release"], {hand_key: self.open_q}, react=grip.release),
+            Phase("retreat", d["t_retreat"], {ee: retreat}),
         ])
 
-    return Attempts(attempt, lambda o: tilt_deg(o.objects[name]) >= float(cfg["flipped_deg"]),
-                    int(cfg["attempts"]))
+
+class Roll:
+    """A ``react`` that rolls the pinched earbud along the table: the pinch moves perpendicular
+    to the axle, in the direction the earbud leans, at the planned speed, its height servoed so
+    that the earbud's lowest point stays ``press`` into the table (from the earbud's ground
+    truth and where the pinch is), never lower than the fingertips allow; the grip keeps its
+    touch target."""
+
+    def __init__(self, planner: Planner, grip: PinchGrip, rotation: np.ndarray, axis: np.ndarray):
+        self.p, self.grip, self.rotation, self.axis = planner, grip, rotation, axis
+        self.start: np.ndarray | None = None
+        self.t0 = 0.0
+        self.z = 0.0
+        self.direction = np.zeros(3)
+
+    def _direction(self, pose: np.ndarray) -> np.ndarray:
+        """Perpendicular to the axle, the way the earbud's top leans (or the configured way)."""
+        across = np.cross(self.axis, UP)
+        lean = float(np.dot(rotations.to_matrix(pose[3:])[:, 2], across))
+        if abs(lean) < np.sin(np.radians(float(self.p.cfg["lean_deg"]))):
+            lean = float(self.p.cfg["roll_default"])
+        return across if lean > 0 else -across
+
+    def __call__(self, obs: Observation, command: np.ndarray) -> np.ndarray:
+        p = self.p
+        pose = obs.objects[p.name]
+        hand = obs.state[HAND_SLICES[p.side]]
+        now = p.pinch_now(obs)
+        if self.start is None:
+            self.start, self.t0, self.z = now.copy(), obs.time_s, now[2]
+            self.direction = self._direction(pose)
+            self.grip.target_n = p.roll_grip_n
+        travelled = min(p.speed * (obs.time_s - self.t0), float(p.cfg["roll_max_m"]))
+        touch = now[2] - p.gap(obs)                        # pinch height where it just touches
+        target = max(touch - p.press, p.floor(hand, self.rotation))
+        self.z += float(p.cfg["height_gain"]) * (target - self.z)
+        point = self.start + travelled * self.direction
+        point[2] = self.z
+        out = np.array(command, dtype=np.float64)
+        out[EE_SLICES[p.side]] = p.ee_at(hand, self.rotation, point)
+        return self.grip.squeeze(obs, out)
+
+
+def plan(task: TaskSpec, first: Observation, cfg: dict, variation: Variation,
+         geometry: HandGeometry) -> Expert:
+    planner = Planner(task, cfg, variation, geometry)
+    return Attempts(planner.attempt, planner.flipped, int(cfg["attempts"]))
