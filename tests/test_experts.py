@@ -1,0 +1,34 @@
+"""The scripted experts play their tasks in the sim without ROS (``rollout``): one seed each,
+with the command timing of a loaded machine."""
+import numpy as np
+
+from star_msgs_py import rotations
+from star_sim_bridge.config import SimConfig
+from star_sim_bridge.expert import plan_episode
+from star_sim_bridge.expert.rollout import observe, rollout
+from star_sim_bridge.simulator import Simulation
+
+
+def test_book_expert_tips_grasps_draws_out_and_stands_the_book():
+    # seed 0: the target stands in the middle slot, neighbours on both sides (the right hand)
+    sim = Simulation(SimConfig.load(None, task="stacked_book_retrieval", seed=0, realtime=False,
+                                    render={"width": 64, "height": 64}))
+    first = observe(sim, 0.0)
+    expert = plan_episode(sim.task, 0, first, variation_seed=1)
+    phases = []
+
+    def act(obs):
+        command = expert.action(obs)
+        if not phases or phases[-1] != expert.phase:
+            phases.append(expert.phase)
+        return command
+
+    status = rollout(sim, act, 40.0, jitter_rng=np.random.default_rng(0), done=lambda: expert.done)
+    assert expert.done and status.sequence == "1111"          # pull, grasp, retrieve, place
+    assert "attempt 1: pull" in phases and "attempt 1: grasp" in phases
+    poses = dict(zip([o["name"] for o in sim.task.objects], sim.object_poses()))
+    book, start = poses["target_book"], first.objects["target_book"]
+    assert book[0] < start[0] - 0.12                              # on the table in front of the row
+    assert rotations.to_matrix(book[3:])[2, 2] > np.cos(np.radians(5))   # standing upright
+    for name in ("book_1", "book_2", "book_3", "book_4"):        # the others stay where they were
+        assert np.linalg.norm(poses[name][:3] - first.objects[name][:3]) < 0.01
