@@ -10,11 +10,15 @@ closed_hand: [1.59, -0.02, 0.318, 0.0, 0.0, 0.0, 0.672, 1.5, 1.5, 1.5]
 geometry_closure: 0.45       # the closure at which the pads touch the 29 mm long earbud (hand rotation)
 toward_tip: 0.006            # the pinch is taken this far from the pad centres toward the tips
 grip_n: 2.0                  # squeeze until the weaker pad reads this force (touch) to lift
-roll_grip_n: 0.3             # and this lightly while rolling
+roll_grip_n: 0.6             # and this lightly while rolling
 # The pinch axis lies along the earbud's long axis; the wrist on the side of it nearest this yaw
-# (horizontal direction from the earbud to the wrist), the thumb on the side the arm reaches:
+# (horizontal direction from the earbud to the wrist):
 approach_yaw_deg: 197
-thumb_first_yaw_deg: [180, 360]   # wrist yaws with the pinch axis cross(up, wrist); else reversed
+# The right arm reaches the pinch (and a 40 mm roll either way, anywhere in the earbud's +-4 cm)
+# with the thumb -> index axis along -cross(up, wrist) for wrist yaws up to 200 deg and along
+# +cross(up, wrist) from 220 deg (IK within 0.5 mm); between, neither: the pinch axis turns off
+# the earbud's long axis (by up to 10 deg) to the nearer end of this gap.
+reach_gap_yaw_deg: [200, 220]
 approach_elevation_deg: 80   # of the pinch -> wrist direction above the table
 pinch_dz_m: 0.002            # pinch this far above the earbud's centre: the pads touch it near their tips
 table_clearance_m: 0.0005    # fingertips at least this far above the table top
@@ -23,6 +27,10 @@ press_m: 0.0003              # the earbud's lowest point this far into the table
 roll_speed_m_s: 0.015        # the pinch moves along the table at this speed
 roll_max_m: 0.07
 height_gain: 0.5             # per tick, of the way to the servoed pinch height
+stall_window_s: 0.3          # the roll stalls when the earbud turned slower than this fraction of
+stall_fraction: 0.3          # a wheel rolling at the hand's speed over this window: press deeper
+press_rate_m_s: 0.002        # (and ease off at the same rate once it rolls again)
+press_max_m: 0.0015
 lean_deg: 5                  # roll the way the earbud leans when it leans more than this,
 roll_default: 1              # else along +cross(axis, up) (1) or against it (-1)
 rolled_deg: 170              # roll until the earbud's top has turned this far

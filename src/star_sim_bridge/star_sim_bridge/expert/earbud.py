@@ -94,16 +94,22 @@ class Planner:
     # -- geometry ------------------------------------------------------------------------------
     def pinch_rotation(self, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(hand rotation, pinch axis): the pinch axis along the earbud's long axis (turned by
-        this episode's variation), the wrist on the side nearest the configured approach yaw,
-        thumb and index on the sides the arm reaches (config ``thumb_first_yaw_deg``)."""
+        this episode's variation), the wrist on the side nearest the configured approach yaw.
+        Which side the thumb takes depends on the wrist's yaw (the arm reaches one below
+        ``reach_gap_yaw_deg``, the other above it); a wrist yaw inside the gap, where the arm
+        reaches neither well, turns the pinch axis off the long axis to the gap's nearer end."""
         axis = rotation_about(UP, self.axis_yaw) @ horizontal(rotations.to_matrix(pose[3:])[:, 0])
         wrist = np.cross(UP, axis)
         preferred = np.radians(float(self.cfg["approach_yaw_deg"]))
         if np.dot(wrist[:2], [np.cos(preferred), np.sin(preferred)]) < 0.0:
             wrist = -wrist
         yaw = np.degrees(np.arctan2(wrist[1], wrist[0])) % 360.0
-        low, high = self.cfg["thumb_first_yaw_deg"]       # wrist yaws where the pinch axis is
-        sign = 1.0 if low <= yaw <= high else -1.0         # cross(up, wrist), else its opposite
+        low, high = self.cfg["reach_gap_yaw_deg"]
+        if low < yaw < high:
+            shift = low - yaw if yaw - low < high - yaw else high - yaw
+            wrist = rotation_about(UP, np.radians(shift)) @ wrist
+            yaw += shift
+        sign = 1.0 if yaw >= high else -1.0                 # thumb -> index: cross(up, wrist)
         axis = sign * np.cross(UP, wrist)
         approach = np.cos(self.elevation) * wrist + np.sin(self.elevation) * UP
         rotation = self.geo.pinch_rotation(self.side, self.grip_q, axis, approach,
@@ -188,15 +194,18 @@ class Planner:
 class Roll:
     """A ``react`` that rolls the pinched earbud along the table: the pinch moves perpendicular
     to the axle, in the direction the earbud leans, at the planned speed, its height servoed so
-    that the earbud's lowest point stays ``press`` into the table (from the earbud's ground
-    truth and where the pinch is), never lower than the fingertips allow; the grip keeps its
-    touch target."""
+    that the earbud's lowest point stays pressed into the table (from the earbud's ground truth
+    and where the pinch is), never lower than the fingertips allow; the grip keeps its touch
+    target. The press is closed on the turn: while the earbud turns slower than a rolling wheel
+    would (it slides instead), the hand presses deeper, and eases off again once it rolls."""
 
     def __init__(self, planner: Planner, grip: PinchGrip, rotation: np.ndarray, axis: np.ndarray):
         self.p, self.grip, self.rotation, self.axis = planner, grip, rotation, axis
         self.start: np.ndarray | None = None
-        self.t0 = 0.0
+        self.t0 = self.t_last = 0.0
         self.z = 0.0
+        self.extra = 0.0                              # press added while the roll stalls (m)
+        self.turns: list[tuple[float, float]] = []    # (time, tilt) over the stall window
         self.direction = np.zeros(3)
 
     def _direction(self, pose: np.ndarray) -> np.ndarray:
@@ -207,18 +216,38 @@ class Roll:
             lean = float(self.p.cfg["roll_default"])
         return across if lean > 0 else -across
 
+    def _adapt_press(self, time_s: float, tilt: float) -> None:
+        """Deepen the press while the earbud turns slower than ``stall_fraction`` of a wheel
+        rolling at the hand's speed (over ``stall_window_s``), ease it off while it turns."""
+        cfg = self.p.cfg
+        window = float(cfg["stall_window_s"])
+        self.turns.append((time_s, tilt))
+        while len(self.turns) > 2 and self.turns[1][0] <= time_s - window:
+            self.turns.pop(0)
+        dt, self.t_last = time_s - self.t_last, time_s
+        then, before = self.turns[0]
+        if time_s - then < 0.5 * window:
+            return
+        rate = np.radians(tilt - before) / (time_s - then)
+        wheel = self.p.speed / float(self.p.semi_axes[1:].mean())
+        if rate < float(cfg["stall_fraction"]) * wheel:
+            self.extra = min(self.extra + float(cfg["press_rate_m_s"]) * dt, float(cfg["press_max_m"]))
+        else:
+            self.extra = max(self.extra - float(cfg["press_rate_m_s"]) * dt, 0.0)
+
     def __call__(self, obs: Observation, command: np.ndarray) -> np.ndarray:
         p = self.p
         pose = obs.objects[p.name]
         hand = obs.state[HAND_SLICES[p.side]]
         now = p.pinch_now(obs)
         if self.start is None:
-            self.start, self.t0, self.z = now.copy(), obs.time_s, now[2]
+            self.start, self.t0, self.t_last, self.z = now.copy(), obs.time_s, obs.time_s, now[2]
             self.direction = self._direction(pose)
             self.grip.target_n = p.roll_grip_n
+        self._adapt_press(obs.time_s, tilt_deg(pose))
         travelled = min(p.speed * (obs.time_s - self.t0), float(p.cfg["roll_max_m"]))
         touch = now[2] - p.gap(obs)                        # pinch height where it just touches
-        target = max(touch - p.press, p.floor(hand, self.rotation))
+        target = max(touch - p.press - self.extra, p.floor(hand, self.rotation))
         self.z += float(p.cfg["height_gain"]) * (target - self.z)
         point = self.start + travelled * self.direction
         point[2] = self.z
