@@ -1,13 +1,15 @@
 """Scripted experts: how often each task's demonstration succeeds, through the real nodes.
 
 For every task with an expert, ``star-collect`` runs the sim, the expert node and the recorder
-on DDS for each seed, once with the sim paced at real time and once as fast as the CPU allows
-(``--fast``), and the sim's episode status decides. The reference in the same run is the same
+on DDS for each seed, in lockstep with the sim paced at real time (``realtime``) and as fast as
+the CPU allows (``fast``; lockstep makes both the same demonstration), and free-running as fast
+as possible (``free``: the expert's commands land wherever the CPU puts them), and the sim's
+episode status decides. The reference in the same run is the same
 expert played directly against the simulator without ROS (``expert.rollout``): the ratio says
 what the node path (DDS, sim-time timers, command timing) costs. Seeds 100-119 by default, not
 the 0-19 the experts were tuned on.
 
-    python bench/experts.py [--tasks all] [--seeds 100:120] [--modes realtime,fast]
+    python bench/experts.py [--tasks all] [--seeds 100:120] [--modes realtime,fast,free]
 """
 from __future__ import annotations
 
@@ -53,7 +55,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--tasks", default="all")
     parser.add_argument("--seeds", default="100:120", help="start:stop")
-    parser.add_argument("--modes", default="realtime,fast")
+    parser.add_argument("--modes", default="realtime,fast,free")
     parser.add_argument("--render-size", type=int, default=224)
     parser.add_argument("--report", type=Path, default=Path("out/bench/experts.json"))
     args = parser.parse_args()
@@ -70,7 +72,7 @@ def main() -> int:
                 t0 = time.monotonic()
                 report = collect(Path(tmp) / "demos", task=task, episodes=len(seeds), seed=start,
                                  render_size=args.render_size, keep_failed=True,
-                                 realtime=mode == "realtime", log=print)
+                                 realtime=mode == "realtime", lockstep=mode != "free", log=print)
                 entry[mode] = [e["sequence"] for e in report["episodes"]]
                 entry[f"{mode}_sim_s"] = float(np.mean([e["sim_s"] for e in report["episodes"]]))
                 entry[f"{mode}_wall_s"] = round(time.monotonic() - t0, 1)

@@ -3,7 +3,8 @@ no hardware: the sim node, the scripted expert node and the recorder node run in
 on real DDS on sim time (the sim paced at real time, so the expert's 30 Hz commands keep up on
 a loaded CPU; ``--fast``: as fast as the CPU allows); each episode is reset with its own seed,
 recorded to MCAP while the expert plays it, and the kept episodes are exported to the 30 Hz
-HDF5 training dataset (``star-export``'s code). Several tasks (``--task a,b`` or ``all``) make
+HDF5 training dataset (``star-export``'s code). The sim runs in lockstep with the expert by
+default (``--no-lockstep``: free), so a demonstration is the same on any CPU. Several tasks (``--task a,b`` or ``all``) make
 one multi-task dataset. As an operator would, it discards (recorder ``discard_episode``) the
 episodes in which the expert completed no subtask, unless ``--keep-failed``. Prints and writes
 (``collect.json``) every episode's subtask sequence, so what the demonstrations achieve is on
@@ -70,8 +71,8 @@ def prepare_output(output: Path, overwrite: bool) -> None:
 
 def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, seed: int = 0,
             render_size: int = 224, keep_failed: bool = False, realtime: bool = True,
-            variation_seed: int = 0, overwrite: bool = False, timeout_s: float = 300.0,
-            log=print) -> dict:
+            lockstep: bool = True, variation_seed: int = 0, overwrite: bool = False,
+            timeout_s: float = 300.0, log=print) -> dict:
     """Record ``episodes`` expert episodes of each task (seeds ``seed``, ``seed + 1``, ...) and
     export the kept ones into one dataset; returns the report (also written to
     ``<output>/collect.json``)."""
@@ -86,10 +87,13 @@ def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, see
     output = Path(output)
     prepare_output(output, overwrite)
     report = {"tasks": tasks, "source": "scripted expert (star_sim_bridge.expert)",
-              "variation_seed": variation_seed, "realtime": realtime, "episodes": []}
-    with SimSession(task=tasks[0], seed=seed, render_size=render_size, realtime=realtime) as session:
+              "variation_seed": variation_seed, "realtime": realtime, "lockstep": lockstep,
+              "episodes": []}
+    with SimSession(task=tasks[0], seed=seed, render_size=render_size, realtime=realtime,
+                    lockstep=lockstep) as session:
         expert = session.add(ExpertNode(context=session.context, parameter_overrides=[
-            SIM_TIME, Parameter("variation_seed", value=int(variation_seed))]))
+            SIM_TIME, Parameter("variation_seed", value=int(variation_seed)),
+            Parameter("lockstep.enabled", value=lockstep)]))
         recorder = session.add(RecorderNode(context=session.context, parameter_overrides=[
             SIM_TIME, Parameter("output_dir", value=str(output / "episodes")),
             Parameter("task", value=tasks[0]), Parameter("operator", value="scripted_expert"),
@@ -164,6 +168,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="keep episodes in which the expert completed no subtask")
     parser.add_argument("--fast", action="store_true",
                         help="run the sim as fast as the CPU allows (default: real time)")
+    parser.add_argument("--no-lockstep", action="store_true",
+                        help="let the sim run free of the expert (default: lockstep, so the "
+                             "demonstrations do not depend on the CPU)")
     args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
     if args.episodes < 1:
         parser.error("--episodes must be at least 1")
@@ -176,8 +183,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     claim_domain_id()
     report = collect(args.output, task=tasks, episodes=args.episodes, seed=args.seed,
                      render_size=args.render_size, keep_failed=args.keep_failed,
-                     realtime=not args.fast, variation_seed=args.variation_seed,
-                     overwrite=True)
+                     realtime=not args.fast, lockstep=not args.no_lockstep,
+                     variation_seed=args.variation_seed, overwrite=True)
     for name, rate in report["success_rate"].items():
         print(f"[collect] {name}: {rate * args.episodes:.0f} of {args.episodes} episodes succeeded")
     return 0

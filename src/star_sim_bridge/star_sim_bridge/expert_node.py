@@ -7,7 +7,9 @@ the demonstration's own variation) and publishes both arms' ``ee_command`` and b
 ``joint_command`` at ``rate_hz`` in node time (use ``use_sim_time:=true`` with the sim), each
 tick from the newest observation (touch-regulated grips, retries). When the expert is done it
 holds the final targets for ``hold_s`` and goes quiet until the next episode. A task without a
-plan is refused with one error line. An in-process caller (e.g. ``star-collect``) follows it
+plan is refused with one error line. With ``lockstep.enabled`` (next to a sim in lockstep) it
+acts on the episode's 30 Hz tick grid as the sim reaches each tick and permits the sim's next
+step (:mod:`star_sim_bridge.expert.lockstep`), so a demonstration does not depend on the CPU. An in-process caller (e.g. ``star-collect``) follows it
 through ``playing`` (the episode start being played), ``executing`` (a threading event, set
 while the expert acts) and ``refused`` (episode start and reason of the last refusal).
 """
@@ -22,19 +24,22 @@ from star_msgs_py.contract import BASE_FRAME, SIDES, hand_joint_names
 from star_msgs_py.episode_codec import EpisodeStatus, decode_episode_status
 from star_msgs_py.errors import ContractError
 from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
+from star_msgs_py.lockstep_codec import decode_hold, encode_permit
 from star_msgs_py.pose_codec import decode_pose, decode_pose_array, encode_pose
-from star_msgs_py.qos import subscriber_qos
+from star_msgs_py.qos import qos_for, subscriber_qos
 from star_msgs_py.runtime import contract_publisher, node_main, topic_parameter
 from star_msgs_py.stamps import stamp_to_ns
 from star_msgs_py.tactile_codec import decode_tactile
 from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, RobotVector, pack
 
 from .expert import Expert, HandGeometry, NoExpertError, Observation, load_expert_config, plan_episode
+from .expert.lockstep import GridTicker
 from .tasks.spec import TaskSpec, load_task
 
 DESCRIPTION = "Scripted expert: plans each sim episode from its task and seed and publishes arm and hand commands."
 _STATE = ("joint_states", "left_arm/ee_pose", "right_arm/ee_pose", "left_hand/tactile",
           "right_hand/tactile", "sim/objects")
+_COMMANDS = tuple(k for side in SIDES for k in (f"{side}_arm/ee_command", f"{side}_hand/joint_command"))
 
 
 class ExpertNode(Node):
@@ -47,15 +52,16 @@ class ExpertNode(Node):
         self.hold_s = float(self.declare_parameter("hold_s", 1.0).value)
         self.variation_seed = int(self.declare_parameter("variation_seed", 0).value)
         self.geometry = HandGeometry()
-        self._pub = {key: contract_publisher(self, key) for side in SIDES
-                     for key in (f"{side}_arm/ee_command", f"{side}_hand/joint_command")}
+        lockstep = bool(self.declare_parameter("lockstep.enabled", False).value)
+        self._pub = {key: contract_publisher(self, key) for key in _COMMANDS}
         self._latest: dict[str, tuple[int, object]] = {}
-        for key in (*_STATE, "episode/status"):
+        for key in (*_STATE, "episode/status", *(("lockstep/hold",) if lockstep else ())):
             spec = contract.topic(key)
-            callback = self._on_status if key == "episode/status" else \
-                (lambda msg, k=key: self._remember(k, msg))
+            callback = {"episode/status": self._on_status, "lockstep/hold": self._on_hold}.get(
+                key, lambda msg, k=key: self._remember(k, msg))
+            qos = qos_for(spec) if lockstep else subscriber_qos(spec)   # lockstep: nothing lost
             self.create_subscription(contract.message_class(spec.msg_type), topic_parameter(self, key),
-                                     callback, subscriber_qos(spec))
+                                     callback, qos)
         self._lock = threading.Lock()
         self._episode: EpisodeStatus | None = None   # the episode being (or waiting to be) played
         self._task: TaskSpec | None = None
@@ -66,11 +72,35 @@ class ExpertNode(Node):
         self.playing: int | None = None
         self.refused: tuple[int, str] | None = None
         self.executing = threading.Event()
-        self.create_timer(1.0 / rate, self._tick)
+        self.ticker = GridTicker(rate, _STATE, _COMMANDS) if lockstep else None
+        if lockstep:
+            self._permits = contract_publisher(self, "lockstep/permit")
+        else:
+            self.create_timer(1.0 / rate, lambda: self._step(self.get_clock().now().nanoseconds))
 
     def _remember(self, key: str, msg) -> None:
         with self._lock:
             self._latest[key] = (stamp_to_ns(msg.header.stamp), msg)
+        if self.ticker is not None:
+            self._advance()
+
+    def _on_hold(self, msg) -> None:
+        try:
+            self.ticker.follow(decode_hold(msg))
+        except ContractError as exc:
+            self.get_logger().warning(f"lockstep hold rejected: {exc}", throttle_duration_sec=2.0)
+            return
+        self._advance()
+
+    def _advance(self) -> None:
+        """Lockstep: act on the due tick, if any, and permit the sim up to the next one."""
+        with self._lock:
+            received = {k: stamp for k, (stamp, _) in self._latest.items()}
+            if self._planned_start != self.ticker.epoch:
+                return             # this episode's status has not arrived: do not tick blind
+        tick = self.ticker.due(received)
+        if tick is not None:
+            self._permits.publish(encode_permit(self.ticker.done(self._step(tick))))
 
     def _on_status(self, msg) -> None:
         try:
@@ -83,6 +113,8 @@ class ExpertNode(Node):
                 self._episode, self._planned_start, self._expert = status, status.episode_start_ns, None
                 self.playing = None
                 self.executing.clear()
+        if self.ticker is not None:
+            self._advance()
 
     def _observe(self, after_ns: int, time_s: float) -> Observation | None:
         """The newest observation, or None while a stream has nothing from ``after_ns`` on."""
@@ -106,8 +138,9 @@ class ExpertNode(Node):
             return None
         return Observation(time_s, state, tactile, dict(zip(names, poses)))
 
-    def _tick(self) -> None:
-        now = self.get_clock().now().nanoseconds
+    def _step(self, now: int) -> bool:
+        """Act at sim time ``now``: plan a new episode, or command the next action; True when
+        commands were published."""
         with self._lock:
             episode = self._episode
             if episode is not None and self._expert is None:
@@ -116,10 +149,10 @@ class ExpertNode(Node):
                         self._task = load_task(episode.task)
                     except ValueError as exc:
                         self._refuse(episode, exc)
-                        return
+                        return False
                 first = self._observe(episode.episode_start_ns, 0.0)
                 if first is None:
-                    return
+                    return False
                 self._episode = None
                 try:
                     self._expert = plan_episode(self._task, episode.seed, first, self.config,
@@ -127,17 +160,17 @@ class ExpertNode(Node):
                                                 geometry=self.geometry)
                 except (NoExpertError, ValueError) as exc:
                     self._refuse(episode, exc)
-                    return
+                    return False
                 self._start_ns, self._done_ns = now, None
                 self.playing = episode.episode_start_ns
                 self.executing.set()
                 self.get_logger().info(f"playing {episode.task} seed {episode.seed}")
             expert = self._expert
             if expert is None:
-                return
+                return False
             obs = self._observe(self.playing or 0, (now - self._start_ns) / 1e9)
         if obs is None:
-            return
+            return False
         action = expert.action(obs)
         if expert.done and self._done_ns is None:
             self._done_ns = now
@@ -146,8 +179,9 @@ class ExpertNode(Node):
             with self._lock:
                 if self._expert is expert:
                     self._expert, self.playing = None, None
-            return
+            return False
         self._publish(action, now)
+        return True
 
     def _refuse(self, episode: EpisodeStatus, exc: Exception) -> None:
         self._episode = None

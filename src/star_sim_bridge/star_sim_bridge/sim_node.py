@@ -96,9 +96,13 @@ class SimNode(Node):
         spec = contract.topic(key)
         if spec.qos == "command" and spec.msg_type != "geometry_msgs/msg/Twist":
             def handle(msg, inner=callback):     # lockstep: the stamp has arrived (and applied)
+                gate = self.runner.lockstep
+                if gate is not None and stamp_to_ns(msg.header.stamp) < gate.epoch_ns:
+                    self.rejected[f"{key} (earlier episode)"] += 1
+                    return      # sent for the episode before the reset: would land at random
                 inner(msg)
-                if self.runner.lockstep is not None:
-                    self.runner.lockstep.command_arrived(key, stamp_to_ns(msg.header.stamp))
+                if gate is not None:
+                    gate.command_arrived(key, stamp_to_ns(msg.header.stamp))
             callback = handle
         self.create_subscription(contract.message_class(spec.msg_type), self._topic_name(key),
                                  callback, qos_for(spec))
@@ -234,7 +238,8 @@ class SimNode(Node):
         self._send("instruction", String(data=text))
 
     def lockstep_hold(self, epoch_ns: int, time_ns: int, stamps: dict[str, int]) -> None:
-        keys = {"joint_states": ["joint_states"], "ee_pose": [f"{s}_arm/ee_pose" for s in SIDES],
+        keys = {"joint_states": ["joint_states"],
+                "ee_pose": [*(f"{s}_arm/ee_pose" for s in SIDES), "sim/objects"],   # same steps
                 "tactile": [f"{s}_hand/tactile" for s in SIDES],
                 "cameras": [f"{c}/image" for c in CAMERAS]}
         self._send("lockstep/hold", encode_hold(SimHold(epoch_ns, time_ns, {
