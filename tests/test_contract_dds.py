@@ -11,7 +11,8 @@ from star_msgs_py.image_codec import camera_info, decode_image, encode_image, in
 from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
 from star_msgs_py.lockstep_codec import (Permit, SimHold, decode_hold, decode_permit, encode_hold,
                                          encode_permit)
-from star_msgs_py.pose_codec import decode_pose, decode_twist, encode_pose, encode_twist
+from star_msgs_py.pose_codec import (decode_pose, decode_pose_array, decode_twist, encode_pose,
+                                     encode_pose_array, encode_twist)
 from star_msgs_py.qos import qos_for, subscriber_qos
 from star_msgs_py.stamps import ns_to_stamp, stamp_to_ns
 from star_msgs_py.tactile_codec import decode_tactile, encode_tactile
@@ -53,6 +54,10 @@ def sample(key):
         pose = np.concatenate([RNG.normal(size=3), RNG.normal(size=4)])
         msg = encode_pose(pose, stamp_ns=13, frame_id="base_link")
         return msg, lambda m: np.testing.assert_allclose(decode_pose(m), decode_pose(msg))
+    if spec.msg_type == "geometry_msgs/msg/PoseArray":
+        poses = np.hstack([RNG.normal(size=(3, 3)), RNG.normal(size=(3, 4))])
+        msg = encode_pose_array(poses, stamp_ns=14, frame_id="base_link")
+        return msg, lambda m: np.testing.assert_allclose(decode_pose_array(m), decode_pose_array(msg))
     if spec.msg_type == "geometry_msgs/msg/Twist":
         v = RNG.normal(size=6)
         return encode_twist(v), lambda m: np.testing.assert_array_equal(decode_twist(m), v)

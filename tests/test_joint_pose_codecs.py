@@ -96,3 +96,15 @@ def test_named_positions_of_a_partial_command():
                 JointState(name=["a"], position=[float("inf")])):
         with pytest.raises(ContractError):
             decode_named_positions(bad)
+
+
+def test_pose_array_round_trip_normalizes_and_rejects_nan():
+    from star_msgs_py.errors import ContractError
+    from star_msgs_py.pose_codec import decode_pose_array, encode_pose_array
+    poses = np.array([[0.1, 0.2, 0.3, 0.0, 0.0, 0.0, 2.0], [1.0, -1.0, 0.5, 1.0, 1.0, 0.0, 0.0]])
+    decoded = decode_pose_array(encode_pose_array(poses, stamp_ns=5, frame_id="base_link"))
+    np.testing.assert_allclose(decoded[:, :3], poses[:, :3])
+    np.testing.assert_allclose(np.linalg.norm(decoded[:, 3:], axis=1), 1.0)
+    assert decode_pose_array(encode_pose_array(np.zeros((0, 7)))).shape == (0, 7)
+    with pytest.raises(ContractError):
+        encode_pose_array(np.full((1, 7), np.nan))
