@@ -26,7 +26,7 @@ objects:
   # width across the pinch (a box: per body axis x, y, z), pinch point height above the table,
   # carrying height of the pinch point (the object must clear the can's 0.12 m walls)
   paper_ball: {width: 0.044, pinch_height: 0.022, carry_height: 0.19, keep_height: 0.15, offset: 0.002, axis_spread_deg: 15,
-               below_center: 0.022, drop_weight: 1.0}
+               below_center: 0.022, drop_weight: 1.0, joints: {middle_mcp: 1.0}}
   can: {width: 0.052, pinch_height: 0.080, height_spread: 0.008, carry_height: 0.24, offset: 0.002, axis_spread_deg: 15,
         cylinder: true, height: 0.10, below_center: 0.05, drop_weight: 1.0}
   bottle_cap: {width: 0.032, pinch_height: 0.011, carry_height: 0.19, offset: 0.002, axis_spread_deg: 15}
@@ -41,15 +41,16 @@ wrap:
   palm_normal: [0.0, -1.0, 0.0]
   yaw_deg: 40                 # palm normal turned forward (fingers outward): reach
   yaw_spread_deg: 10
-  pitch_deg: 25               # fingers pitched down: reach
-  point: [0.04, -0.002, 0.045]
+  pitch_deg: 32               # fingers pitched down: reach
+  point: [0.04, -0.002, 0.038]
   point_spread: 0.004
   height_spread: 0.004
   approach_distance: 0.06    # pre-grasp: this far out from the palm, and above by
   above: 0.02
   open: [0.0, 0.0]            # ring, little mcp
   closed: [1.3, 1.3]
-  carry_height: 0.26          # the can's top above the table while lifting (clears the walls)
+  lift: 0.04                  # lifted this far off the table (higher is out of reach)
+  rise_fraction: 0.4          # both objects reach their carrying height this far to the drop
 # Dropping two carried objects: their middle (weighted by drop_weight) over the can's centre,
 # the lowest object's bottom (below_center under its centre) rim_clearance over the walls; an
 # object counts as carried while its centre is carried_above the table.
@@ -58,4 +59,4 @@ drop_heading_deg: -82       # the objects lie this way from the wrist (left: -90
 carried_above: 0.06
 # Phase durations (s); each phase moves on a minimum-jerk profile and then holds.
 phases: {reach: 1.5, approach: 0.6, descend: 0.8, settle: 0.2, close: 0.6, lift: 1.0, carry: 1.4, release: 0.5, leave: 0.8,
-         wrap_reach: 1.8, wrap_approach: 1.0, wrap_close: 0.8}
+         wrap_reach: 1.8, raise: 1.0, wrap_approach: 1.0, wrap_close: 0.8}

@@ -23,7 +23,7 @@ from collections.abc import Callable
 import numpy as np
 
 from star_msgs_py import rotations
-from star_msgs_py.contract import SIDES
+from star_msgs_py.contract import HAND_ACTUATED_JOINTS, SIDES
 from star_msgs_py.vectors import EE_SLICES, HAND_SLICES
 
 from ..tasks.spec import TaskSpec
@@ -202,7 +202,11 @@ class Pinch:
         obj = cfg["objects"][name]
         sign = 1.0 if side == "left" else -1.0
         self.toward_tip = toward_tip = float(cfg["toward_tip"])
-        family = PinchFamily(side, cfg["pinch"]["open"], cfg["pinch"]["closed"], geometry, toward_tip)
+        ends = [np.array(cfg["pinch"][k], dtype=float) for k in ("open", "closed")]
+        for joint, value in (obj.get("joints") or {}).items():   # e.g. a finger kept clear
+            for q in ends:
+                q[HAND_ACTUATED_JOINTS.index(joint)] = float(value)
+        family = PinchFamily(side, *ends, geometry, toward_tip)
         pose = obs.objects[name]
         axis, width, height = self._axis(obj, pose, sign * np.radians(float(cfg["axis_yaw_deg"])),
                                          var, ctx.top)
@@ -426,7 +430,7 @@ def _wrap_stage(ctx: Context, side: str, name: str) -> Maker:
             hand_open[WRAP_JOINTS] = cfg["open"]
             hand_closed = hand_open.copy()
             hand_closed[WRAP_JOINTS] = cfg["closed"]
-            lifted = np.array([top[0], top[1], ctx.top + float(cfg["carry_height"])])
+            lifted = top + [0.0, 0.0, float(cfg["lift"])]
             pre = top + out + [0.0, 0.0, float(cfg["above"])]
             high = np.array([pre[0], pre[1], max(pre[2], float(o.state[EE_SLICES[side]][2]))])
             phases = [
@@ -475,6 +479,10 @@ def _dispose_stage(ctx: Context, side: str, names: list[str]) -> Maker:
                           - offset[2] for n, offset in zip(carried, offsets))
         away = ctx.mirrored(side, cfg["away"])
         away[2] = drop[2]
+        # up to the carrying height on the way (the lifted can is out of the arm's reach
+        # straight above where it stood, and its bottom must pass over the can's walls)
+        rise = wrist + float(cfg["wrap"]["rise_fraction"]) * (drop - wrist)
+        rise[2] = drop[2]
 
         def ee_at(p: np.ndarray) -> np.ndarray:
             return np.concatenate([p, quat])
@@ -488,6 +496,7 @@ def _dispose_stage(ctx: Context, side: str, names: list[str]) -> Maker:
         phases = [
             Phase("wait for the can", 0.0, until=lambda o: ctx.lock.take(side), timeout_s=40.0,
                   react=_keeping(ctx, side)),
+            Phase("raise both", d["raise"], {ee: ee_at(rise)}, react=_keeping(ctx, side)),
             Phase("carry both", d["carry"], {ee: ee_at(drop)}, react=_keeping(ctx, side)),
             Phase("drop the first", d["release"], {hand: release_pinch}),
             Phase("drop the second", d["release"], {hand: release_both}),
