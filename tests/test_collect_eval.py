@@ -41,15 +41,18 @@ def test_collect_records_and_exports_expert_episodes(tmp_path):
     report = collect(tmp_path, task=TASK, episodes=1, seed=0, render_size=64, keep_failed=True,
                      log=lambda _: None)
     episode = report["episodes"][0]
-    assert episode["kept"] and len(episode["sequence"]) == 8 and episode["sim_s"] > 8.0
+    assert episode["kept"] and episode["sequence"] == "11111111" and episode["sim_s"] > 15.0
     paths = episode_paths(tmp_path / "dataset")
-    assert len(paths) == 1 and episode["frames"] > 240             # ~8.9 s at 30 Hz
+    assert len(paths) == 1 and episode["frames"] > 450             # ~18 s at 30 Hz
     with open_episode(paths[0]) as h5:
         action, state = h5["action"][:], h5["observation/state"][:]
         assert h5.attrs["operator"] == "scripted_expert"
         assert h5["instruction"].asstr()[0] == load_task(TASK).instruction
-    assert action[:, 20].max() == pytest.approx(1.2)               # the left fingers closed
-    assert np.ptp(state[:, 1]) > 0.15                              # the left arm went to the bin
+    ring = action[:, HAND_SLICES["left"].start + 8]                # left ring_mcp: curled out of
+    curled = int(np.argmax(ring > 1.4))                            # the ball's pinch, opened for
+    opened = curled + int(np.argmax(ring[curled:] < 0.05))         # the can, wrapped round it
+    assert 0 < curled < opened and ring[opened:].max() == pytest.approx(1.3)
+    assert np.ptp(state[:, 1]) > 0.15 and np.ptp(state[:, 8]) > 0.15   # both arms to the trash can
     saved = json.loads((tmp_path / "collect.json").read_text())
     assert saved["episodes"][0]["seed"] == 0 and (tmp_path / "dataset/norm_stats.json").is_file()
 
