@@ -32,3 +32,25 @@ def test_book_expert_tips_grasps_draws_out_and_stands_the_book():
     assert rotations.to_matrix(book[3:])[2, 2] > np.cos(np.radians(5))   # standing upright
     for name in ("book_1", "book_2", "book_3", "book_4"):        # the others stay where they were
         assert np.linalg.norm(poses[name][:3] - first.objects[name][:3]) < 0.01
+
+
+def test_earbud_expert_grasps_rolls_over_and_releases_the_earbud():
+    # seed 0: the earbud's long axis lies 16 deg off the x axis; the right hand rolls it on its axle
+    sim = Simulation(SimConfig.load(None, task="earbud_flipping", seed=0, realtime=False,
+                                    render={"width": 64, "height": 64}))
+    first = observe(sim, 0.0)
+    expert = plan_episode(sim.task, 0, first, variation_seed=1)
+    phases = []
+
+    def act(obs):
+        command = expert.action(obs)
+        if not phases or phases[-1] != expert.phase:
+            phases.append(expert.phase)
+        return command
+
+    status = rollout(sim, act, 30.0, jitter_rng=np.random.default_rng(0), done=lambda: expert.done)
+    assert expert.done and status.sequence == "111"           # grasp, rotate, release
+    assert "attempt 1: roll" in phases and "attempt 2: reach" not in phases
+    earbud = sim.object_poses()[0]
+    assert rotations.to_matrix(earbud[3:])[2, 2] < np.cos(np.radians(170))   # upside down
+    assert 0.02 < np.linalg.norm(earbud[:2] - first.objects["earbud"][:2]) < 0.08   # rolled along

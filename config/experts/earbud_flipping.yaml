@@ -10,7 +10,7 @@ closed_hand: [1.59, -0.02, 0.318, 0.0, 0.0, 0.0, 0.672, 1.5, 1.5, 1.5]
 geometry_closure: 0.45       # the closure at which the pads touch the 29 mm long earbud (hand rotation)
 toward_tip: 0.006            # the pinch is taken this far from the pad centres toward the tips
 grip_n: 2.0                  # squeeze until the weaker pad reads this force (touch) to lift
-roll_grip_n: 0.6             # and this lightly while rolling
+roll_grip_n: 1.0             # and this while rolling (lighter: less friction about the axle)
 # The pinch axis lies along the earbud's long axis; the wrist on the side of it nearest this yaw
 # (horizontal direction from the earbud to the wrist):
 approach_yaw_deg: 197
@@ -33,7 +33,8 @@ press_rate_m_s: 0.002        # (and ease off at the same rate once it rolls agai
 press_max_m: 0.0015
 lean_deg: 5                  # roll the way the earbud leans when it leans more than this,
 roll_default: 1              # else along +cross(axis, up) (1) or against it (-1)
-rolled_deg: 170              # roll until the earbud's top has turned this far
+rolled_deg: 170              # roll until the earbud's top has turned this far, or to this margin
+rolled_margin_deg: 4         # of the most a turn about the axle can tip it (its top off the axle's plane)
 flipped_deg: 160             # turned over: done
 retreat_m: 0.06
 attempts: 3
@@ -49,6 +50,6 @@ vary:                        # per-episode variation (config/experts/variation.y
   approach_elevation_deg: 4
   pinch_offset_m: 0.001      # along the axle and across it
   grip_n: 0.3
-  roll_grip_n: 0.05
+  roll_grip_n: 0.15
   press_m: 0.0001
   roll_speed_m_s: 0.003

@@ -2,25 +2,28 @@
 (grasp), set it back down and roll it over on the table on the pinch axle (rotate), let go
 (release).
 
-The pinch is an axle: two pads on the earbud's two round ends hold it at a few taxel contacts
-close to the axis through them, so it turns about that axis against little friction torque,
-while any other rotation is held. Set down with its side on the table and carried along the
-table, perpendicular to the axle, the earbud rolls like a wheel: the table's friction at its
-lowest point turns it about the axle (in-hand rotation against the environment). Rolling about
-the long axis, its cross-section is nearly round (25 x 23 mm), so it rolls at an almost
-constant height. The press must stay light: the table's push and the slant of the pads (they
-meet at ~13 deg, so a squeeze pushes the earbud toward the palm) slide the earbud up between
-the pads while the contacts slip about the axle, and the fingertips, which reach ~9 mm below
-the pinch, cannot follow it down to the table for long.
+The pinch is an axle: the two pads hold the earbud's two round ends at a few taxel contacts near
+the line through them, so it turns about that line against little friction torque (about
+2 mN m per newton of grip, measured) while every other motion is held. Set down on the table
+and carried along it perpendicular to the axle, the earbud rolls like a wheel: the table's
+friction at its lowest point turns it in the hand (in-hand rotation against the environment).
+About its long axis its cross-section is nearly round (25 x 23 mm), so it rolls at an almost
+constant height. Two things bound the maneuver, both measured in the sim: the fingertips reach
+~9 mm below the pads' contacts (the opposed pads meet at ~13 deg), so the pinch is taken 2 mm
+above the earbud's centre, which puts the contacts at the pads' tips and leaves the fingertips
+~4 mm above the table; and while the contacts slip about the axle, any load along the pads
+slides the earbud up between them toward the palm, so the roll grips lightly (1 N) and presses
+lightly (0.3 mm), deeper only while the earbud slides instead of turning.
 
 What the expert senses: touch (the pinch closes until the weaker of the thumb and index pads
-reads the target force, :class:`~.grip.PinchGrip`, and keeps it so while the earbud turns
+reads the target force, :class:`~.grip.PinchGrip`, and keeps that force while the earbud turns
 between them), the measured hand (end-effector pose and finger joints: where the pinch is) and
-the sim's ground truth of the earbud's pose: the roll keeps the earbud's lowest point a fraction
-of a millimetre into the table from where it really is between the pads, follows its turn in
-the direction it already leans, and goes on until it has turned over. A failed attempt is
-retried from where the earbud lies; an earbud that turned over without being held is left
-alone. Configured in config/experts/earbud_flipping.yaml.
+the sim's ground truth of the earbud's pose: which way its long axis lies (the pinch axis), how
+high its lowest point is (the roll keeps it pressed into the table from where the earbud really
+is between the pads), which way it leans (the roll goes on that way), how fast it turns (the
+press deepens while it does not) and when it has turned over (as far as a turn about this axle
+can take it). A failed attempt is retried from where the earbud lies; an earbud that turned
+over without being held is left alone. Configured in config/experts/earbud_flipping.yaml.
 """
 from __future__ import annotations
 
@@ -74,7 +77,8 @@ class Planner:
             raise NoExpertError(f"task {task.name!r} has no object {self.name!r}")
         self.semi_axes = np.asarray(body["geoms"][0]["size"], dtype=float)   # the rounded body
         self.top = float(task.table["height"])
-        self.open_q, self.closed_q = (np.asarray(cfg[k], dtype=float) for k in ("open_hand", "closed_hand"))
+        self.open_q, self.closed_q = (np.asarray(cfg[k], dtype=float)
+                                      for k in ("open_hand", "closed_hand"))
         self.grip_q = self.open_q + float(cfg["geometry_closure"]) * (self.closed_q - self.open_q)
         self.toward_tip = float(cfg["toward_tip"])
         vary = cfg["vary"]
@@ -126,7 +130,8 @@ class Planner:
     def pinch_now(self, obs: Observation) -> np.ndarray:
         """Where the pinch is, from the measured EE pose and finger joints."""
         pose = obs.state[EE_SLICES[self.side]]
-        return pose[:3] + rotations.to_matrix(pose[3:]) @ self.pinch_in_hand(obs.state[HAND_SLICES[self.side]])
+        hand = obs.state[HAND_SLICES[self.side]]
+        return pose[:3] + rotations.to_matrix(pose[3:]) @ self.pinch_in_hand(hand)
 
     def gap(self, obs: Observation) -> float:
         """Height of the earbud's lowest point above the table (negative: pressed into it)."""
@@ -184,8 +189,8 @@ class Planner:
             Phase("lift", d["t_lift"], {ee: lambda o: at(pinch + [0.0, 0.0, float(cfg["lift_m"])])},
                   react=grip.squeeze),
             Phase("set down", d["t_set_down"], {ee: set_down}, react=grip.squeeze),
-            Phase("roll", 0.0, until=lambda o: tilt_deg(o.objects[self.name]) >= cfg["rolled_deg"],
-                  timeout_s=float(cfg["roll_max_m"]) / self.speed + 1.0, react=roll, must_hold=False),
+            Phase("roll", 0.0, until=roll.done, react=roll, must_hold=False,
+                  timeout_s=float(cfg["roll_max_m"]) / self.speed + 1.0),
             Phase("release", d["t_release"], {hand_key: self.open_q}, react=grip.release),
             Phase("retreat", d["t_retreat"], {ee: retreat}),
         ])
@@ -216,6 +221,16 @@ class Roll:
             lean = float(self.p.cfg["roll_default"])
         return across if lean > 0 else -across
 
+    def done(self, obs: Observation) -> bool:
+        """Turned over: ``rolled_deg``, or as close to upside down as turning about this axle
+        gets (``rolled_margin_deg`` short of it: rolling on would turn it back up)."""
+        pose = obs.objects[self.p.name]
+        off_axle = np.degrees(np.arcsin(min(1.0, abs(float(
+            np.dot(rotations.to_matrix(pose[3:])[:, 2], self.axis))))))
+        goal = min(float(self.p.cfg["rolled_deg"]),
+                   180.0 - off_axle - float(self.p.cfg["rolled_margin_deg"]))
+        return tilt_deg(pose) >= goal
+
     def _adapt_press(self, time_s: float, tilt: float) -> None:
         """Deepen the press while the earbud turns slower than ``stall_fraction`` of a wheel
         rolling at the hand's speed (over ``stall_window_s``), ease it off while it turns."""
@@ -231,7 +246,8 @@ class Roll:
         rate = np.radians(tilt - before) / (time_s - then)
         wheel = self.p.speed / float(self.p.semi_axes[1:].mean())
         if rate < float(cfg["stall_fraction"]) * wheel:
-            self.extra = min(self.extra + float(cfg["press_rate_m_s"]) * dt, float(cfg["press_max_m"]))
+            self.extra = min(self.extra + float(cfg["press_rate_m_s"]) * dt,
+                             float(cfg["press_max_m"]))
         else:
             self.extra = max(self.extra - float(cfg["press_rate_m_s"]) * dt, 0.0)
 
