@@ -19,9 +19,10 @@ hands:
   # Pinch across the book: opposed thumb and middle open (57 mm), the ring and little curled.
   open:   [1.6, -0.2, 0.0, 0.0, 0.0, 0.0, 0.6, 0.40, 1.5, 1.5]
   closed: [1.6, -0.2, 0.2, 0.0, 0.0, 0.0, 0.6, 0.72, 1.5, 1.5]
-# Index contact pressed this far into the book's top: the friction that drags it. At 3 mm (the
-# thumb then still open over the neighbours) the fingertip rode up and off the top as the arc
-# rose and the book stayed; 2-10 mm work with the fingers held up as in `pull`.
+# Index contact pressed this far into the book's top: the friction that drags it (the arc of a
+# point on the top rises as the book tips, so a light touch rides up and off it while the book
+# stays). Measured over seeds 0-7 with command jitter: 8 and 12 mm tip and retrieve 8 of 8,
+# 6 mm 5 of 8, 3 mm none.
 press: 0.0095
 press_spread: 0.001
 # Pinch point on the book: x from its centre (toward the spine < 0), depth below its top. Near
