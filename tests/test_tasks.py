@@ -30,7 +30,7 @@ def test_earbud_flipping_grasp_rotate_release():
     sim = make_sim("earbud_flipping")
     assert detect(sim) == "000"
     # Sequential: a flipped earbud on the table is no release before a grasp and a rotation.
-    sim.teleport(objects={"earbud": (on_table(sim, 0.5, -0.2, 0.012), flipped())})
+    sim.teleport(objects={"earbud": (on_table(sim, 0.5, -0.2, 0.0115), flipped())})
     assert detect(sim) == "000"
     sim.reset(0)
     point = pinch_at(sim, "right", AIR)
@@ -39,7 +39,7 @@ def test_earbud_flipping_grasp_rotate_release():
     sim.teleport(objects={"earbud": (point, flipped())})
     assert detect(sim) == "110"                  # turned over in the hand
     open_hand(sim, "right")
-    sim.teleport(objects={"earbud": (on_table(sim, 0.5, -0.15, 0.012), flipped())})
+    sim.teleport(objects={"earbud": (on_table(sim, 0.5, -0.15, 0.0115), flipped())})
     assert detect(sim) == "111"                  # put down flipped, hand off it
     status = sim.episode_status()
     assert status.success and status.task_completion_rate == 1.0
