@@ -7,11 +7,14 @@ object: earbud
 # fingers curled out of the way.
 open_hand: [1.59, -0.02, 0.023, 0.0, 0.0, 0.0, 0.348, 1.5, 1.5, 1.5]
 closed_hand: [1.59, -0.02, 0.318, 0.0, 0.0, 0.0, 0.672, 1.5, 1.5, 1.5]
-geometry_closure: 0.45       # the closure at which the pads touch the 29 mm long earbud (hand rotation)
+geometry_closure: 0.45       # where the pads touch the 29 mm long earbud (for the hand's rotation)
 toward_tip: 0.006            # the pinch is taken this far from the pad centres toward the tips
-grip_n: 2.0                  # squeeze until the weaker pad reads this force (touch) to lift
-roll_grip_n: 1.0             # and this while rolling (lighter: less friction about the axle)
-# The pinch axis lies along the earbud's long axis; the wrist on the side of it nearest this yaw
+grip_n: 2.0                  # squeeze until the weaker pad reads this force (touch) to lift it;
+roll_grip_n: 1.0             # this while rolling: the friction about the axle grows with it
+                             # (~2 mN m per N, measured), below ~0.6 N a pad lost contact when
+                             # the observations came 1-2 ticks late
+# The pinch axis lies along the earbud's long axis (its round ends between the pads, the nearly
+# round 25 x 23 mm cross-section to roll on); the wrist on the side of it nearest this yaw
 # (horizontal direction from the earbud to the wrist):
 approach_yaw_deg: 197
 # The right arm reaches the pinch (and a 40 mm roll either way, anywhere in the earbud's +-4 cm)
@@ -20,11 +23,19 @@ approach_yaw_deg: 197
 # the earbud's long axis (by up to 10 deg) to the nearer end of this gap.
 reach_gap_yaw_deg: [200, 220]
 approach_elevation_deg: 80   # of the pinch -> wrist direction above the table
-pinch_dz_m: 0.002            # pinch this far above the earbud's centre: the pads touch it near their tips
-table_clearance_m: 0.0005    # fingertips at least this far above the table top
+# The pads meet at ~13 deg, so they touch the earbud's ends ~2 mm below its centre and the
+# fingertips reach ~9 mm below the contacts. Pinched 2 mm above its centre, the contacts sit at
+# the pads' distal taxel rows and the fingertips start ~4 mm above the table (at the centre:
+# 1.5 mm, used up within a second as the earbud slides up between the pads).
+pinch_dz_m: 0.002
+table_clearance_m: 0.0005    # the pinch never lower than this above the fingertips' table contact
 lift_m: 0.015
-press_m: 0.0003              # the earbud's lowest point this far into the table while rolling
-roll_speed_m_s: 0.015        # the pinch moves along the table at this speed
+# Roll: the pinch moves along the table perpendicular to the axle, the earbud's lowest point kept
+# press_m into the table (ground truth). A light press: while the contacts slip about the axle,
+# any load along the pads slides the earbud up between them (toward the palm), using up the
+# fingertips' room (1 mm of press: 9 of 12 seeds; 0: 11 of 12).
+press_m: 0.0003
+roll_speed_m_s: 0.015
 roll_max_m: 0.07
 height_gain: 0.5             # per tick, of the way to the servoed pinch height
 stall_window_s: 0.3          # the roll stalls when the earbud turned slower than this fraction of
@@ -34,8 +45,8 @@ press_max_m: 0.0015
 lean_deg: 5                  # roll the way the earbud leans when it leans more than this,
 roll_default: 1              # else along +cross(axis, up) (1) or against it (-1)
 rolled_deg: 170              # roll until the earbud's top has turned this far, or to this margin
-rolled_margin_deg: 4         # of the most a turn about the axle can tip it (its top off the axle's plane)
-flipped_deg: 160             # turned over: done
+rolled_margin_deg: 4         # of the most a turn about the axle can tip it (top off its plane)
+flipped_deg: 160             # turned over: done (no further attempt)
 retreat_m: 0.06
 attempts: 3
 t_reach: 2.0
@@ -45,11 +56,12 @@ t_lift: 0.8
 t_set_down: 0.5
 t_release: 0.6
 t_retreat: 1.0
-vary:                        # per-episode variation (config/experts/variation.yaml scale)
-  axis_yaw_deg: 6            # pinch axis off the earbud's long axis
-  approach_elevation_deg: 4
-  pinch_offset_m: 0.001      # along the axle and across it
-  grip_n: 0.3
-  roll_grip_n: 0.15
-  press_m: 0.0001
-  roll_speed_m_s: 0.003
+vary:                        # per-episode variation (config/experts/variation.yaml scale; up to
+  axis_yaw_deg: 10           # 2.5x these: 20/20 seeds with command jitter). Pinch axis off the
+  approach_elevation_deg: 6  # earbud's long axis.
+  pinch_offset_m: 0.0015     # along the axle and across it
+  grip_n: 0.5
+  roll_grip_n: 0.25
+  lift_m: 0.005
+  press_m: 0.00015
+  roll_speed_m_s: 0.004

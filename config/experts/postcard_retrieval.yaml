@@ -12,7 +12,9 @@ slide:
   pitch: 0.3
   yaw: 0.05                   # hand yaw about the vertical (toward +y: the right arm's reach)
   yaw_spread: 0.08
-  press_offset: [0.008, 0.008]  # press point around the card's centre, per episode
+  press_point: [0.02, 0.0]    # fingers press this far behind the card's centre (+x: over the
+                              # table, so the card cannot tip over the edge under them)
+  press_offset: [0.008, 0.008] # ... plus or minus this, per episode
   hover: 0.04                 # fingers above the card before pressing
   depth: 0.004                # fingers commanded this far into the card ...
   target_n: 3.0               # ... and touch trims the height toward this press (N)
@@ -48,21 +50,28 @@ grasp:
   pre: -0.04
   index_reach: 0.02
   via_height: 0.06
-  lift: [-0.02, 0.0, 0.08]
+  lift: [-0.02, 0.0, 0.14]    # the hanging card (and the index) then clear the box rim
 place:
   box: box
-  # The card hangs from the pinch at some angle (the pads hold it along a line, so it swings
-  # about it). It is carried over the box, lowered into it so that, falling flat about its
-  # lowest point, it lands centred, and dropped: the index (under the card) swings down and
-  # back first, so the card does not come to rest on it, then the thumb opens.
-  drop_dx: 0.02               # landing centre this far behind the box centre (the index
-                              # swings back toward the front wall) ...
+  # The card hangs from the pinch at some angle (the pads hold it along a line, so it may
+  # swing about it). It is carried over the box and let go high enough that it pivots down on
+  # the index and slides off it before its far end reaches the floor (resting on the floor and
+  # the index, it was dragged along by the withdrawing hand); it then topples back and lies
+  # about under where the pinch was.
+  drop_dx: -0.03              # pinch point over the box centre plus this (x; the card reaches
+                              # 12 cm beyond the pinch and must miss the back wall) ...
   drop_spread: [0.01, 0.015]  # ... plus or minus this, per episode
-  clear_height: 0.03          # card's lowest point above the rim while carried
-  drop_height: 0.04           # and above the box floor when dropped
-  index_release: 0.1          # index_mcp the index swings to
+  clear_height: 0.04          # card's lowest point above the rim while carried
+  turn: [-0.1, 0.7]           # hand yaw (rad, about the vertical, from approaching straight
+                              # toward the robot) the carry may turn the card to: beyond it the
+                              # left arm loses the rotation over the box
+  pinch_clearance: 0.05       # pinch point above the rim when let go
+  # Let go wide: thumb up, index down and back (about 60 mm between them; in the grasp's
+  # 40 mm opening the card, pivoting on the index as it fell, wedged its edge against the thumb).
+  release_hand: [1.59, -0.02, 0.0, 0.0, 0.0, 0.0, 0.2, 1.5, 1.5, 1.5]
+  withdraw: [-0.05, 0.0, 0.0] # then the fingers are pulled back off the card's edge
   rise: 0.12                  # hand raised out of the box before going home
   settle_timeout: 2.0         # s for the card to come to rest in the box
 phases: {reach: 1.5, press: 0.8, slide: 2.2, correct: 0.8, raise: 0.6, clear: 1.0, via: 1.2,
-         pre: 0.8, in: 0.9, close: 0.8, lift: 1.0, carry: 1.8, lower: 1.0, drop: 0.4,
-         open: 0.3, rise: 0.6, retreat: 1.0}
+         pre: 0.8, in: 0.9, close: 0.8, lift: 1.0, carry: 2.0, aim: 0.6, lower: 1.0, release: 0.4,
+         withdraw: 0.5, rise: 0.6, retreat: 1.0}

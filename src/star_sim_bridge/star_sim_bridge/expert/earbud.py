@@ -89,6 +89,7 @@ class Planner:
         self.offset = variation.offset(vary["pinch_offset_m"], dims=2)   # along the axle, across
         self.grip_n = variation.value(cfg["grip_n"], vary["grip_n"])
         self.roll_grip_n = variation.value(cfg["roll_grip_n"], vary["roll_grip_n"])
+        self.lift = variation.value(cfg["lift_m"], vary["lift_m"])
         self.press = variation.value(cfg["press_m"], vary["press_m"])
         self.speed = variation.value(cfg["roll_speed_m_s"], vary["roll_speed_m_s"])
         self.durations = {k: variation.duration(float(cfg[k])) for k in
@@ -186,7 +187,7 @@ class Planner:
             Phase("reach", d["t_reach"], {hand_key: self.open_q, ee: at(pinch + [0.0, 0.0, 0.05])}),
             Phase("descend", d["t_descend"], {ee: at(pinch)}),
             Phase("close", d["t_close"], until=touching, timeout_s=1.5, react=holding_at(pinch)),
-            Phase("lift", d["t_lift"], {ee: lambda o: at(pinch + [0.0, 0.0, float(cfg["lift_m"])])},
+            Phase("lift", d["t_lift"], {ee: lambda o: at(pinch + [0.0, 0.0, self.lift])},
                   react=grip.squeeze),
             Phase("set down", d["t_set_down"], {ee: set_down}, react=grip.squeeze),
             Phase("roll", 0.0, until=roll.done, react=roll, must_hold=False,

@@ -1,20 +1,22 @@
 """Multi-object grasping: each hand collects its two pieces of trash and drops them into the
-trash can, both hands at the same time (one at a time over the can).
+trash can, both hands at the same time (one at a time over the can: :class:`CanLock`).
 
-Grasps (config/experts/multi_object_grasping.yaml):
+Two grasps, with different finger groups (config/experts/multi_object_grasping.yaml):
 
 - *pinch*: the opposed thumb-index pinch from above (the pinch family opened to the object's
-  width plus a margin), the pinch point at a set height on the object with the fingertips
+  width plus a margin), the pinch point at a set height on the object with every fingertip
   clear of the table, closed by touch (:class:`~.grip.PinchGrip`).
-- *wrap*: a side grasp of a standing cylinder by its top: palm against it, thumb side up, the
-  middle, ring and little fingers curled round it; the thumb and index stay free, so an object
-  they already pinch is kept (the paper's "different finger groups").
+- *wrap*: a side grasp of a standing can by its top: palm against it, thumb side up, fingers
+  pitched down, the ring and little fingers curled round it. Thumb, index and the half-curled
+  middle stay where they are, so an object they pinch is kept.
 
-A hand configured with ``together: [first, second]`` pinches the first object, keeps it while it
-wraps the second, carries both over the can and drops them one by one (the paper's order). Every
-object is then checked: one that is not in the can (a failed grasp, a slip) is picked again
-alone, pinched, and dropped (``objects`` lists what a hand collects that way from the start).
-Each grasp is an :class:`~.base.Attempts`, retried from where the object now lies.
+A hand configured ``together: [first, second]`` does what the paper describes: it pinches the
+first object, keeps it while it wraps the second, carries both over the can and drops them one
+by one (pinch, then wrap); the left hand does so with the paper ball and the can. A hand
+configured ``objects: [...]`` picks them one after the other, each pinched, carried and
+dropped (the right hand: the 16 mm bottle cap and 30 mm snack box are too low for the wrap).
+Every object is then checked: one that is not in the can (a failed grasp, a slip) is picked
+again alone. Each grasp is an :class:`~.base.Attempts`, retried from where the object lies.
 """
 from __future__ import annotations
 
@@ -80,7 +82,9 @@ class Sequence:
 
     @property
     def phase(self) -> str:
-        return "done" if self.done or self.current is None else f"{self.index}: {self.current.phase}"
+        if self.done or self.current is None:
+            return "done"
+        return f"{self.index}: {self.current.phase}"
 
     def action(self, obs: Observation) -> np.ndarray:
         while not self.done:
@@ -223,8 +227,9 @@ class Pinch:
         point = np.array(pose[:3], dtype=float)
         point[:2] += var.offset(float(obj.get("offset", 0.0)), 2)
         point[2] = ctx.top + height + var.value(0.0, float(obj.get("height_spread", 0.0)))
+        point[2] = max(point[2], ctx.top + clearance + float(cfg["table_clearance"]))
         self.point = point
-        self.point[2] = max(point[2], ctx.top + clearance + float(cfg["table_clearance"]))
+        self.grip_n = var.value(float(cfg["grip_n"]), float(cfg["grip_spread"]))
         self.side, self.geometry = side, geometry
         self.start_z = float(pose[2])
         # carried with the pinch axis turned back to the nominal direction (about the vertical
@@ -323,7 +328,7 @@ def _alone_stage(ctx: Context, side: str, name: str) -> Maker:
             if ctx.in_can(o.objects[name]):
                 return Script(start if k == 0 else start_k, [])
             pinch = Pinch(ctx, side, name, o)
-            grip = PinchGrip(side, pinch.open_q, pinch.closed_q, target_n=float(ctx.cfg["grip_n"]))
+            grip = PinchGrip(side, pinch.open_q, pinch.closed_q, target_n=pinch.grip_n)
             carry_z = ctx.top + float(obj["carry_height"])
             phases = _pinch_phases(ctx, side, name, pinch, grip, carry_z)
             phases += _drop_phases(ctx, side, name, pinch.ee_carry, grip, pinch.open_q, carry_z)
@@ -342,9 +347,10 @@ def _pinch_stage(ctx: Context, side: str, name: str) -> Maker:
 
         def attempt(o: Observation, k: int, start_k: np.ndarray) -> Script:
             pinch = Pinch(ctx, side, name, o)
-            grip = PinchGrip(side, pinch.open_q, pinch.closed_q, target_n=float(ctx.cfg["grip_n"]))
+            grip = PinchGrip(side, pinch.open_q, pinch.closed_q, target_n=pinch.grip_n)
             ctx.kept[side] = (name, grip)
-            return Script(start if k == 0 else start_k, _pinch_phases(ctx, side, name, pinch, grip, carry_z))
+            phases = _pinch_phases(ctx, side, name, pinch, grip, carry_z)
+            return Script(start if k == 0 else start_k, phases)
 
         def kept(o: Observation) -> bool:
             return float(o.objects[name][2]) > start_z + 0.03
@@ -375,7 +381,7 @@ class _Keep:
 
 def _keeping(ctx: Context, side: str, react=None):
     """A react that squeezes the kept object's pinch (thumb, index) while the wrap fingers
-    (middle, ring, little) follow the phase (and ``react``)."""
+    (ring, little) follow the phase (and ``react``)."""
     kept = ctx.kept[side]
 
     def combined(obs: Observation, command: np.ndarray) -> np.ndarray:
@@ -404,8 +410,8 @@ def _wrap_frame(ctx: Context, side: str, yaw: float) -> np.ndarray:
 
 
 def _wrap_stage(ctx: Context, side: str, name: str) -> Maker:
-    """Wrap the middle, ring and little fingers round the top of the standing object ``name``
-    (a can), keeping the pinched object, and lift both."""
+    """Wrap the ring and little fingers round the top of the standing object ``name`` (a can)
+    against the palm, keeping the pinched object, and lift both a little."""
     cfg, obj = ctx.cfg["wrap"], ctx.cfg["objects"][name]
     sign = 1.0 if side == "left" else -1.0
 
@@ -437,7 +443,8 @@ def _wrap_stage(ctx: Context, side: str, name: str) -> Maker:
                 Phase("over the can", d["wrap_reach"], {ee: ee_at(high), hand: hand_open},
                       react=_keeping(ctx, side)),
                 Phase("beside the can", d["approach"], {ee: ee_at(pre)}, react=_keeping(ctx, side)),
-                Phase("to the can", d["wrap_approach"], {ee: ee_at(top)}, react=_keeping(ctx, side)),
+                Phase("to the can", d["wrap_approach"], {ee: ee_at(top)},
+                      react=_keeping(ctx, side)),
                 Phase("settle", d["settle"], react=_keeping(ctx, side)),
                 Phase("wrap", d["wrap_close"], {hand: hand_closed}, react=_keeping(ctx, side)),
                 Phase("lift both", d["lift"], {ee: ee_at(lifted)}, react=_keeping(ctx, side),
@@ -459,24 +466,28 @@ def _dispose_stage(ctx: Context, side: str, names: list[str]) -> Maker:
         # The carried objects move with the hand: put their (weighted) middle over the can's
         # centre, each object's bottom above its walls (ground truth of where they sit now).
         wrist = np.asarray(obs.state[EE_SLICES[side]][:3], dtype=float)
-        carried = [n for n in names if float(obs.objects[n][2]) > ctx.top + float(cfg["carried_above"])]
+        above = ctx.top + float(cfg["carried_above"])
+        carried = [n for n in names if float(obs.objects[n][2]) > above]
         weights = np.array([float(cfg["objects"][n]["drop_weight"]) for n in carried])
         offsets = np.array([obs.objects[n][:3] - wrist for n in carried]).reshape(-1, 3)
         spec = ctx.task.regions[cfg["container"]]
-        target = np.array(spec.center[:2], dtype=float) + ctx.variation.offset(float(cfg["drop_spread"]), 2)
+        target = np.array(spec.center[:2], dtype=float)
+        target += ctx.variation.offset(float(cfg["drop_spread"]), 2)
         drop = wrist.copy()
         if carried:
             # turn the hand about the vertical so that the objects' middle lies toward the
             # robot's midline from the wrist (the can is out of reach the other way round)
             middle = weights @ offsets[:, :2] / weights.sum()
             heading = np.radians(float(cfg["drop_heading_deg"]) + ctx.variation.value(0.0, 8.0))
-            turn = _about_z((heading if side == "left" else -heading) - np.arctan2(middle[1], middle[0]))
+            heading = heading if side == "left" else -heading
+            turn = _about_z(heading - np.arctan2(middle[1], middle[0]))
             quat = rotations.from_matrix(turn @ rotations.to_matrix(quat))
             offsets = offsets @ turn.T
             drop[:2] = target - turn[:2, :2] @ middle
             rim = ctx.top + 2 * float(spec.half_size[2])
-            drop[2] = max(rim + float(cfg["objects"][n]["below_center"]) + float(cfg["rim_clearance"])
-                          - offset[2] for n, offset in zip(carried, offsets))
+            drop[2] = max(rim + float(cfg["objects"][n]["below_center"])
+                          + float(cfg["rim_clearance"]) - offset[2]
+                          for n, offset in zip(carried, offsets))
         away = ctx.mirrored(side, cfg["away"])
         away[2] = drop[2]
         # up to the carrying height on the way (the lifted can is out of the arm's reach

@@ -129,7 +129,7 @@ class Planner:
         if self.slide_side == self.grasp_side:
             raise NoExpertError("postcard expert: slide and grasp hands must differ")
         # per-episode variation, drawn once
-        self.press_offset = variation.offset(s["press_offset"], dims=2)
+        self.press_offset = np.asarray(s["press_point"], float) + variation.offset(s["press_offset"], dims=2)
         self.press_yaw = variation.value(float(s["yaw"]), s["yaw_spread"])
         self.goal = np.asarray(s["goal"], float) + variation.offset(s["goal_spread"], dims=2)
         self.pinch_dy = variation.value(0.0, g["pinch_y_spread"])
@@ -140,10 +140,10 @@ class Planner:
         self.durations = {k: variation.duration(v) for k, v in cfg["phases"].items()}
         # press geometry: fingertip centroid and the fingers' lowest point, in the hand frame
         self.posture = np.asarray(s["posture"], float)
-        self.press_rot = press_rotation(float(s["pitch"]), self.press_yaw)
         tips = geometry.tips(self.slide_side, self.posture)
         self.tip_mid = np.mean([tips[f][0] for f in PRESS_FINGERS[:3]], axis=0)
         points = geometry.distal_points(self.slide_side, self.posture, PRESS_FINGERS)
+        self.press_rot = press_rotation(float(s["pitch"]), self.press_yaw)
         self.tip_low = float((points @ self.press_rot.T)[:, 2].min())
         # pinch geometry: thumb above the card, index below, wrist toward the robot
         self.open_q = np.asarray(g["open"], float)
@@ -152,7 +152,12 @@ class Planner:
         approach = np.array([float(g["approach"][0]), self.approach_y, 0.0])
         self.pinch_rot = geometry.pinch_rotation(self.grasp_side, self.grip_q,
                                                  np.array([0.0, 0.0, -1.0]), approach)
+        self.nominal_rot = geometry.pinch_rotation(self.grasp_side, self.grip_q,
+                                                   np.array([0.0, 0.0, -1.0]),
+                                                   np.array([-1.0, 0.0, 0.0]))
         self.pinch_x = self.edge_x - float(g["edge_clearance"]) + self.pinch_dx
+        self.pinch_in_hand = geometry.pinch(self.grasp_side, self.grip_q)[0]
+        self.turn_limits = np.asarray(cfg["place"]["turn"], float)     # hand yaw, absolute
         self._pinch: np.ndarray | None = None
 
     # -- poses ---------------------------------------------------------------------------------
@@ -162,6 +167,14 @@ class Planner:
         off = self.press_rot @ self.tip_mid
         return np.concatenate([[xy[0] - off[0], xy[1] - off[1], z_low - self.tip_low],
                                rotations.from_matrix(self.press_rot)])
+
+    def hand_yaw(self, rot: np.ndarray) -> float:
+        """How far (rad, about the vertical) the hand is turned from the grasp's nominal
+        rotation (approach straight toward the robot)."""
+        def azimuth(r: np.ndarray) -> float:
+            return float(np.arctan2(r[1, 2], r[0, 2]))
+        turn = azimuth(rot) - azimuth(self.nominal_rot)
+        return float((turn + np.pi) % (2 * np.pi) - np.pi)
 
     def pinch_ee(self, point: np.ndarray) -> np.ndarray:
         return self.geo.ee_for_pinch(self.grasp_side, self.grip_q, self.pinch_rot, point)
@@ -267,30 +280,50 @@ class Planner:
             return out
 
         def over(o: Observation) -> np.ndarray:
-            return moved(o, centre, rim + float(p["clear_height"]))
+            """The hand turned about the vertical so that the card, turning with it, lines up
+            with the box (150 x 100 mm in 210 x 170 mm: it lies flat only within about 0.5 rad
+            of the box's axes), as far as the arm turns (``turn``: hand yaw from the grasp's
+            nominal), and placed so that its centre is over ``centre`` and its lowest point
+            ``clear_height`` above the rim."""
+            pose, now = o.objects[CARD], o.state[EE_SLICES[self.grasp_side]]
+            rot = rotations.to_matrix(now[3:])
+            card_in_hand = rot.T @ (pose[:3] - now[:3])
+            low_in_hand = rot.T @ (self.card.lowest_point(pose) - now[:3])
+            turned = self.hand_yaw(rot)
+            delta = float(np.clip(-self.card.yaw(pose), *(self.turn_limits - turned)))
+            c, s = np.cos(delta), np.sin(delta)
+            rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ rot
+            out = np.empty(3)
+            out[:2] = centre - (rot @ card_in_hand)[:2]
+            out[2] = rim + float(p["clear_height"]) - (rot @ low_in_hand)[2]
+            return np.concatenate([out, rotations.from_matrix(rot)])
 
         def lower(o: Observation) -> np.ndarray:
-            """Down into the box, placed so that the card, falling flat about its lowest point
-            toward its centre, lands centred on ``centre``."""
-            pose = o.objects[CARD]
-            low = self.card.lowest_point(pose)
-            toward_low = low[:2] - pose[:2]
-            reach = float(np.linalg.norm(pose[:3] - low))        # centre to lowest point
-            lean = float(np.linalg.norm(toward_low))
-            xy = centre if lean < 0.01 else centre + toward_low / lean * (reach - lean)
-            return moved(o, xy, floor + float(p["drop_height"]))
+            """Card's centre over ``centre``, the pinch point ``pinch_clearance`` above the
+            rim (the fingers clear it)."""
+            pose, now = o.objects[CARD], o.state[EE_SLICES[self.grasp_side]]
+            pinch = now[:3] + rotations.to_matrix(now[3:]) @ self.pinch_in_hand
+            out = now.copy()
+            out[:2] += centre - pose[:2]
+            out[2] += rim + float(p["pinch_clearance"]) - pinch[2]
+            return out
 
         def up(o: Observation) -> np.ndarray:
             out = o.state[EE_SLICES[self.grasp_side]].copy()
             out[2] += float(p["rise"])
             return out
 
-        let_go = self.grip_q.copy()
-        let_go[6] = float(p["index_release"])    # index swings down and back from under it
+        def back(o: Observation) -> np.ndarray:
+            out = o.state[EE_SLICES[self.grasp_side]].copy()
+            out[:3] += np.asarray(p["withdraw"], float)
+            return out
+
         return [Phase("carry", d["carry"], {ee: over}, react=grip.squeeze),
+                Phase("aim", d["aim"], {ee: over}, react=grip.squeeze),   # it swung on the way
                 Phase("lower", d["lower"], {ee: lower}, react=grip.squeeze),
-                Phase("drop", d["drop"], {hand: let_go}, react=grip.release),
-                Phase("open", d["open"], {hand: self.open_q}),
+                Phase("release", d["release"], {hand: np.asarray(p["release_hand"], float)},
+                      react=grip.release),
+                Phase("withdraw", d["withdraw"], {ee: back}),
                 Phase("rise", d["rise"], {ee: up}),
                 Phase("retreat", d["retreat"], {ee: self.home[self.grasp_side]},
                       until=self.in_box, timeout_s=float(p["settle_timeout"]))]
