@@ -9,6 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .cli import cli_main
 from .contract import SIDES
 from .taxels import TaxelLayout
 
@@ -48,6 +49,7 @@ def render_layout(layout: TaxelLayout, side: str, scale: int = 3) -> np.ndarray:
     return canvas
 
 
+@cli_main("star-draw-taxel-layout")
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="star-draw-taxel-layout", description=__doc__)
     parser.add_argument("--layout", type=Path, default=None,

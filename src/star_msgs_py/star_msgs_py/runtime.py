@@ -193,10 +193,15 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
 
     ``make_nodes`` is called after ``rclpy.init`` and returns the nodes to spin until Ctrl-C,
     in one single-threaded executor (see :class:`SpinThread` for why not a multi-threaded
-    one); the GIL switch interval is shortened for the nodes' own worker threads.
+    one); the GIL switch interval is shortened for the nodes' own worker threads. Malformed ROS
+    arguments, and a user error raised while the nodes are built (a missing parameter, a bad
+    value, a missing file: see :mod:`star_msgs_py.cli`), end as one line and exit status 2;
+    ``STAR_DEBUG=1`` shows their traceback.
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    from .cli import debug_enabled, report_user_error, user_error_types
 
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
@@ -206,12 +211,22 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
                                             "e.g. --ros-args -p use_sim_time:=true")
     parser.parse_args(own_args)
     force_localhost_discovery()
-    rclpy.init(args=["--ros-args", *ros_args[1:]] if ros_args else None)
+    try:
+        rclpy.init(args=["--ros-args", *ros_args[1:]] if ros_args else None)
+    except RuntimeError as exc:     # rclpy's RCLError: ROS arguments rcl cannot parse
+        if debug_enabled():
+            raise
+        return report_user_error(prog, ValueError(f"invalid ROS arguments {ros_args[1:]}: {exc}"))
     nodes = []
     short_gil_switch_interval()
     executor = SingleThreadedExecutor()
     try:
-        nodes = list(make_nodes())
+        try:
+            nodes = list(make_nodes())
+        except user_error_types() as exc:
+            if debug_enabled():
+                raise
+            return report_user_error(prog, exc)
         for node in nodes:
             executor.add_node(node)
         executor.spin()

@@ -30,6 +30,7 @@ from pathlib import Path
 from rclpy.parameter import Parameter
 
 from star_msgs_py import contract
+from star_msgs_py.cli import cli_main
 from star_msgs_py.contract import SERVICES
 from star_msgs_py.runtime import claim_domain_id, force_localhost_discovery
 
@@ -149,6 +150,7 @@ def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, see
     return report
 
 
+@cli_main("star-collect")
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="star-collect", description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)

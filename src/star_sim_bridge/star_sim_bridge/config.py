@@ -54,8 +54,18 @@ class SimConfig:
         (``task``, ``seed``, ``realtime``, ``timestep``, ``tactile_noise``, ``lockstep``,
         ``lockstep_timeout_s``, ``render`` as a
         RenderSettings or a dict of its fields, ``rates`` merged into the file's rates)."""
-        with open(path or config_path("sim.yaml"), encoding="utf-8") as handle:
+        path = path or config_path("sim.yaml")
+        with open(path, encoding="utf-8") as handle:
             doc = yaml.safe_load(handle)
+        try:
+            return cls._from_doc(doc, overrides)
+        except KeyError as exc:
+            raise ValueError(f"{path}: missing key {exc}") from exc
+        except (TypeError, ValueError) as exc:   # TypeError: a section with an unknown key
+            raise ValueError(f"{path}: {exc}") from exc
+
+    @classmethod
+    def _from_doc(cls, doc: dict, overrides: dict) -> "SimConfig":
         rates = {k: float(v) for k, v in doc["rates"].items()}
         missing = set(STREAMS) - set(rates)
         if missing:

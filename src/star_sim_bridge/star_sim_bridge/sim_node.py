@@ -8,7 +8,8 @@ it, ``task``, ``seed``, ``realtime``, ``render_width``/``render_height`` (0: nat
 ``tactile_noise``, ``lockstep.enabled`` / ``lockstep.timeout_s`` (the sim waits for the policy
 node's permits; its sensor topics are then reliable, so no sample the policy waits for is
 lost); ``topics.<contract key with dots>`` renames a topic. The ``task`` and ``seed``
-parameters take effect on the next call of the reset service.
+parameters take effect on the next call of the reset service, which answers a burst of up to
+``services.queue_depth`` simultaneous calls (default 100), one after the other.
 """
 from __future__ import annotations
 
@@ -30,7 +31,8 @@ from star_msgs_py.joint_codec import decode_named_positions, encode_joint_state
 from star_msgs_py.lockstep_codec import SimHold, decode_permit, encode_hold
 from star_msgs_py.pose_codec import decode_pose, decode_twist, encode_pose, encode_pose_array
 from star_msgs_py.qos import qos_for, reliable
-from star_msgs_py.runtime import contract_publisher, node_main, service_parameter, topic_parameter
+from star_msgs_py.runtime import contract_publisher, node_main, topic_parameter
+from star_msgs_py.services import contract_service
 from star_msgs_py.stamps import ns_to_stamp, stamp_to_ns
 from star_msgs_py.tactile_codec import encode_tactile
 
@@ -77,9 +79,7 @@ class SimNode(Node):
             self._subscribe(f"{side}_hand/joint_command",
                             lambda msg, s=side: self._on_joint_command(s, msg))
         self._subscribe("cmd_vel", self._on_cmd_vel)
-        reset = contract.SERVICES["sim/reset"]
-        self.create_service(contract.service_class(reset.srv_type),
-                            service_parameter(self, "sim/reset"), self._on_reset)
+        contract_service(self, "sim/reset", self._on_reset)
         self.add_on_set_parameters_callback(self._on_parameters)
         self.rejected: Counter[str] = Counter()   # commands rejected per topic (logs throttle)
         self.published: Counter[str] = Counter()  # messages sent per contract topic key

@@ -2,8 +2,9 @@
 topics to rosbag2-compatible MCAP files, one per episode.
 
 Thin shell over ``recording.recorder.EpisodeRecorder``: serialized (``raw=True``)
-subscriptions with message info, the contract's start/stop/discard services, the parameters,
-and a 1 Hz graph refresh (offered QoS, publisher counts) while recording.
+subscriptions with message info, the contract's start/stop/discard services (a burst of up to
+``services.queue_depth`` calls is answered in full; a request it cannot honour is refused with
+why), the parameters, and a 1 Hz graph refresh (offered QoS, publisher counts) while recording.
 """
 from __future__ import annotations
 
@@ -15,9 +16,10 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
 
-from star_msgs_py.contract import SERVICES, message_class, service_class, topic
+from star_msgs_py.contract import SERVICES, message_class, topic
 from star_msgs_py.qos import subscriber_qos
-from star_msgs_py.runtime import node_main, service_parameter, topic_parameter
+from star_msgs_py.runtime import node_main, topic_parameter
+from star_msgs_py.services import contract_service
 
 from .recording import rosbag2_format as rb
 from .recording.episode_metadata import EpisodeInfo
@@ -81,9 +83,7 @@ class RecorderNode(Node):
         service_group = MutuallyExclusiveCallbackGroup()
         for key, handler in (("recorder/start", self._start), ("recorder/stop", self._stop),
                              ("recorder/discard", self._discard)):
-            spec = SERVICES[key]
-            self.create_service(service_class(spec.srv_type), service_parameter(self, key), handler,
-                                callback_group=service_group)
+            contract_service(self, key, handler, callback_group=service_group)
         self.create_timer(1.0, self._refresh_graph, callback_group=service_group)
         self._warn_unfinished()
         self.get_logger().info(

@@ -51,9 +51,15 @@ class PolicySettings:
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> "PolicySettings":
-        with open(Path(path) if path else config_path("policy.yaml"), encoding="utf-8") as handle:
+        path = Path(path) if path else config_path("policy.yaml")
+        with open(path, encoding="utf-8") as handle:
             data = yaml.safe_load(handle) or {}
-        return cls.from_dict(data)
+        try:
+            return cls.from_dict(data)
+        except TypeError as exc:       # a nested section with a key its dataclass lacks
+            raise ValueError(f"{path}: {exc}") from exc
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from exc
 
     @classmethod
     def from_dict(cls, data: dict) -> "PolicySettings":

@@ -32,6 +32,7 @@ from pathlib import Path
 
 from rclpy.parameter import Parameter
 
+from star_msgs_py.cli import cli_main
 from star_msgs_py.runtime import claim_domain_id, force_localhost_discovery
 
 from ..simulation import SIM_TIME, SimSession
@@ -113,6 +114,7 @@ def policy_summary(policy, checkpoint, parameters: dict | None) -> dict:
             "parameters": parameters or {}}
 
 
+@cli_main("star-eval")
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="star-eval", description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)

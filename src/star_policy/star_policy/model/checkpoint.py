@@ -18,10 +18,11 @@ from pathlib import Path
 
 import torch
 import yaml
+from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
 from .config import ModelConfig, config_diff
-from .errors import CheckpointMismatchError, require_matching_state
+from .errors import CheckpointFileError, CheckpointMismatchError, require_matching_state
 from .normalization import NormStats
 from .tokenizer import Tokenizer, load_tokenizer
 from .vtla import VTLAModel
@@ -62,6 +63,15 @@ def read_config(directory: str | Path) -> ModelConfig:
         return ModelConfig.from_dict(yaml.safe_load(handle))
 
 
+def read_tensors(path: str | Path) -> dict[str, torch.Tensor]:
+    """A safetensors file's tensors; :class:`CheckpointFileError` naming the file if it is not one
+    (truncated by a full disk or an interrupted copy, another format)."""
+    try:
+        return load_file(str(path))
+    except SafetensorError as exc:
+        raise CheckpointFileError(f"{path}: not a readable safetensors file ({exc})") from exc
+
+
 def load_checkpoint(directory: str | Path, *, expected_config: ModelConfig | None = None,
                     device: torch.device | str = "cpu", dtype: torch.dtype | None = None
                     ) -> Checkpoint:
@@ -74,7 +84,7 @@ def load_checkpoint(directory: str | Path, *, expected_config: ModelConfig | Non
         diff = config_diff(expected_config, cfg)
         if diff:
             raise CheckpointMismatchError(f"checkpoint {directory}", config=diff)
-    state = load_file(str(directory / WEIGHTS))
+    state = read_tensors(directory / WEIGHTS)
     with torch.device("meta"):
         model = VTLAModel(cfg)
     require_matching_state(f"checkpoint {directory}", model.state_dict(), state)

@@ -25,6 +25,10 @@ def _short(keys: Sequence[str], limit: int = 20) -> str:
     return shown + (f", ... ({len(keys) - limit} more)" if len(keys) > limit else "")
 
 
+class CheckpointFileError(ValueError):
+    """A checkpoint's file cannot be read (truncated, not safetensors): names the file."""
+
+
 class PromptTooLongError(ValueError):
     """The prompt (instruction + state) does not fit the model's language token budget."""
 

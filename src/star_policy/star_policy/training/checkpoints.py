@@ -21,9 +21,9 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from safetensors.torch import load_file, save_file
+from safetensors.torch import save_file
 
-from ..model.checkpoint import save_checkpoint
+from ..model.checkpoint import read_tensors, save_checkpoint
 from ..model.normalization import NormStats
 from ..model.tokenizer import Tokenizer
 from ..model.vtla import VTLAModel
@@ -103,5 +103,5 @@ def load_training_state(directory: str | Path, optimizer: torch.optim.Optimizer)
     """Restore the optimizer from a training checkpoint; returns its train_state.json."""
     directory = Path(directory)
     meta = json.loads((directory / STATE_JSON).read_text(encoding="utf-8"))
-    restore_optimizer(optimizer, load_file(str(directory / STATE_TENSORS)), meta)
+    restore_optimizer(optimizer, read_tensors(directory / STATE_TENSORS), meta)
     return meta

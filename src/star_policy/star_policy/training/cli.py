@@ -3,19 +3,27 @@
 ::
 
     star-train --dataset out/dataset --output runs/tiny --config tiny [--steps N] [--resume]
+    star-train --dataset out/task --output runs/post --config tiny --init-from runs/tiny/checkpoints/last
 
 The recipe is config/training/<config>.yaml (or a YAML path); flags override its ``run``
 section. Checkpoints land in ``<output>/checkpoints/<step>/`` (``last`` links the newest), in
 the format ``star-infer`` loads; ``<output>/metrics.jsonl`` logs every ``run.log_every`` steps.
+``--init-from`` starts stage 2 (task post-training) from a stage-1 checkpoint's weights with a
+fresh optimizer and schedule; ``--norm-stats`` picks whose normalization statistics it uses.
 """
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
+from star_msgs_py.cli import cli_main
+
+from .checkpoints import CHECKPOINTS_DIR
 from .config import load_train_config
-from .trainer import Trainer
+from .trainer import METRICS_FILE, Trainer
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -35,15 +43,42 @@ def build_parser() -> argparse.ArgumentParser:
                         help="stop (and checkpoint) after the step that uses up this much time")
     parser.add_argument("--resume", action="store_true",
                         help="continue from <output>/checkpoints/last (same recipe and model)")
+    parser.add_argument("--init-from", metavar="CKPT",
+                        help="stage 2: start from this checkpoint's weights, with a fresh "
+                             "optimizer and schedule (unlike --resume)")
+    parser.add_argument("--norm-stats", choices=NORM_STATS_CHOICES, default="dataset",
+                        help="with --init-from: recompute the statistics on --dataset (default, "
+                             "openpi's practice) or keep the checkpoint's")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the checkpoints and metrics of an earlier run in --output")
     return parser
 
 
+def prepare_run_dir(output: Path, *, resume: bool, overwrite: bool) -> None:
+    """Refuse to train over an earlier run's checkpoints unless resuming it or told to replace
+    them; ``overwrite`` deletes only what star-train writes (checkpoints/, metrics.jsonl)."""
+    if resume and overwrite:
+        raise ValueError("--resume continues the run in --output, --overwrite replaces it: "
+                         "give one")
+    checkpoints = output / CHECKPOINTS_DIR
+    if resume or not checkpoints.exists():
+        return
+    if not overwrite:
+        raise ValueError(f"{output} holds the checkpoints of an earlier run: --resume to "
+                         f"continue it, --overwrite to replace it, or another --output")
+    shutil.rmtree(checkpoints)
+    (output / METRICS_FILE).unlink(missing_ok=True)
+
+
+@cli_main("star-train")
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
     config = load_train_config(args.config).with_overrides(
         steps=args.steps, seed=args.seed, bf16=args.bf16, save_every=args.save_every,
         device=args.device)
-    trainer = Trainer(config, args.dataset, args.output, resume=args.resume)
+    prepare_run_dir(Path(args.output), resume=args.resume, overwrite=args.overwrite)
+    trainer = Trainer(config, args.dataset, args.output, resume=args.resume,
+                      init_from=args.init_from, norm_stats=args.norm_stats)
     result = trainer.run(time_budget_s=args.time_budget)
     last = result.history[-1] if result.history else {}
     print(f"[train] done at step {result.steps}: loss {last.get('loss', float('nan')):.4g}; "

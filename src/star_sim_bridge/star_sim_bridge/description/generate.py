@@ -9,6 +9,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from star_msgs_py.cli import cli_main
 from star_msgs_py.contract import SIDES
 from star_msgs_py.paths import config_dir
 
@@ -26,6 +27,7 @@ def generated_files() -> dict[str, Callable[[], str]]:
     return files
 
 
+@cli_main("star-generate-description")
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="star-generate-description", description=__doc__)
     parser.add_argument("--output-dir", type=Path, default=None,

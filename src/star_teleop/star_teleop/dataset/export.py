@@ -23,6 +23,7 @@ from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 from tqdm import tqdm
 
+from star_msgs_py.cli import cli_main
 from star_msgs_py.contract import CONTROL_RATE_HZ, SIDES, TAXELS_PER_HAND, message_class, topic
 from star_msgs_py.episode_codec import EpisodeStatus, decode_episode_status
 from star_msgs_py.errors import ContractError
@@ -295,6 +296,7 @@ def write_dataset_index(dataset_dir: str | Path, settings: ExportSettings) -> di
     return index
 
 
+@cli_main("star-export")
 def main(argv: Sequence[str] | None = None) -> int:
     """``star-export``: recorded episodes -> the HDF5 training dataset."""
     parser = argparse.ArgumentParser(
@@ -339,8 +341,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"EXPORT FAILED: {exc}", file=sys.stderr)
             if not args.keep_going:
                 break
-    index = write_dataset_index(args.output, settings)
-    print(f"dataset {args.output}: {len(index['episodes'])} episodes, {index['frames']} frames")
+    if args.output.is_dir():        # absent when the first episode failed before writing
+        index = write_dataset_index(args.output, settings)
+        print(f"dataset {args.output}: {len(index['episodes'])} episodes, "
+              f"{index['frames']} frames")
     if failures:
         print(f"{len(failures)} episode(s) failed: {[str(p) for p in failures]}", file=sys.stderr)
         return 1

@@ -31,6 +31,8 @@ from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkInde
                           Statistics, SummaryOffset)
 from mcap.stream_reader import get_chunk_data_stream
 
+from star_msgs_py.cli import cli_main
+
 from . import rosbag2_format as rb
 from .episode_metadata import (EPISODE_RECORD, OUTCOME_RECOVERED, STATS_RECORD, TopicCounters,
                                last_record, stats_record)
@@ -429,6 +431,7 @@ def episode_files(target: Path) -> list[Path]:
     return [target]
 
 
+@cli_main("star-recover")
 def main(argv: Sequence[str] | None = None) -> int:
     """``star-recover``: seal unfinished episode files so every MCAP reader opens them."""
     parser = argparse.ArgumentParser(
