@@ -110,3 +110,15 @@ def test_instruction_is_latched_for_late_subscribers(ros):
     pub.publish(String(data="retrieve the postcard"))
     inbox = ros.subscribe(spec.name, spec.msg_type, subscriber_qos(spec))
     assert inbox.wait_for(1, timeout=10.0)[0].data == "retrieve the postcard"
+
+
+def test_a_process_holds_one_domain_however_often_it_claims():
+    """A CLI's main run inside this test process must not move later nodes and subprocesses
+    onto another domain than the test's own."""
+    import os
+
+    from conftest import DOMAIN_ID
+    from star_msgs_py.runtime import claim_domain_id
+
+    assert claim_domain_id() == DOMAIN_ID
+    assert os.environ["ROS_DOMAIN_ID"] == str(DOMAIN_ID)

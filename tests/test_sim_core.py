@@ -58,6 +58,15 @@ def test_same_task_and_seed_give_the_same_initial_state(task):
     np.testing.assert_array_equal(make_sim(task, seed=3).data.qpos, first)
 
 
+
+def test_every_reset_starts_its_own_episode_even_without_a_step_between():
+    sim = make_sim("earbud_flipping", seed=0)
+    starts = [sim.episode_status().episode_start_ns]
+    for seed in (1, 2):
+        sim.reset(seed)                      # no physics step in between
+        starts.append(sim.episode_status().episode_start_ns)
+    assert starts == sorted(set(starts))     # distinct and increasing: episodes stay apart
+
 def pad_frame(sim: Simulation, side: str, region: str):
     """Centre (world) of a pad's taxel sites and the pad's outward normal (the link's +x)."""
     layout = default_layout()

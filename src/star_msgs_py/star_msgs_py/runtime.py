@@ -12,7 +12,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-_claimed_locks: list[int] = []
+_claimed: dict[int, int] = {}   # domain id -> the fd of its held lock
 
 
 def force_localhost_discovery() -> None:
@@ -25,8 +25,14 @@ def claim_domain_id(first: int = 20, last: int = 99) -> int:
     """Claim a ROS_DOMAIN_ID no other live process of this machine holds, set it, and return it.
 
     The claim is an flock on ``/tmp/star-ros-domain-<id>.lock`` held until the process exits,
-    so concurrent test runs and benchmarks never share a DDS domain.
+    so concurrent test runs and benchmarks never share a DDS domain. A process claims once:
+    later calls (a CLI's main run inside a test) return the domain it already holds, so its
+    nodes and the processes it starts stay on one domain.
     """
+    if _claimed:
+        domain = next(iter(_claimed))
+        os.environ["ROS_DOMAIN_ID"] = str(domain)
+        return domain
     lock_dir = Path(os.environ.get("STAR_LOCK_DIR", "/tmp"))
     start = os.getpid() % (last - first + 1)
     for k in range(last - first + 1):
@@ -37,7 +43,7 @@ def claim_domain_id(first: int = 20, last: int = 99) -> int:
         except BlockingIOError:
             os.close(fd)
             continue
-        _claimed_locks.append(fd)
+        _claimed[domain] = fd
         os.environ["ROS_DOMAIN_ID"] = str(domain)
         return domain
     raise RuntimeError(f"every ROS_DOMAIN_ID in {first}..{last} is claimed by another process")

@@ -70,6 +70,11 @@ def prepare_output(output: Path, overwrite: bool) -> None:
         (output / REPORT).unlink()
 
 
+def refused_at(expert, episode_start_ns: int) -> bool:
+    """Whether the expert node refused to plan the episode that started at ``episode_start_ns``."""
+    return expert.refused is not None and expert.refused[0] == episode_start_ns
+
+
 def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, seed: int = 0,
             render_size: int = 224, keep_failed: bool = False, realtime: bool = True,
             lockstep: bool = True, variation_seed: int = 0, overwrite: bool = False,
@@ -107,7 +112,7 @@ def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, see
             wall = time.monotonic()
             recorder.set_parameters([Parameter("task", value=name)])
             start = session.reset(name, seed + k, timeout_s).episode_start_ns   # drops older plans
-            wait_for(lambda: expert.playing == start or (expert.refused or (0,))[0] == start,
+            wait_for(lambda: expert.playing == start or refused_at(expert, start),
                      timeout_s, "the expert's plan")
             if expert.playing != start:
                 raise RuntimeError(f"the scripted expert refused: {expert.refused[1]}")

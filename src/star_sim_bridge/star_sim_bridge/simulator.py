@@ -106,7 +106,9 @@ class Simulation:
         self.tracker = EpisodeTracker(spec, query)
 
     def reset(self, seed: int) -> None:
-        """Home posture, objects at their seeded poses, settled; the clock keeps running."""
+        """Home posture, objects at their seeded poses, settled; the clock keeps running and
+        moves on one physics step, so every episode starts at its own time (its identity on
+        the contract) even when no step ran since the last reset."""
         model, data = self.model, self.data
         mujoco.mj_resetData(model, data)
         data.qpos[:] = self._home_qpos
@@ -125,6 +127,7 @@ class Simulation:
             mujoco.mj_step(model, data)
         self.seed = seed
         self.sensor.reseed(seed)
+        self.time_ns += self.dt_ns
         self.tracker.start(data, seed, self.time_ns)
 
     # -- commands ------------------------------------------------------------------------------
