@@ -12,6 +12,7 @@ from star_policy.model.errors import CheckpointMismatchError
 from star_policy.model.flow import interpolate, sample_time
 from star_policy.model.tactile import save_vtp_weights
 from star_policy.model.vtla import VTLAModel
+from star_policy.training.grad_share import LossGradients
 
 
 def test_shifted_beta_time_sampling():
@@ -68,6 +69,45 @@ def test_future_tactile_targets_are_the_force_channel_patches():
     channel = layout.tactile_image(forces)[..., 2] / model.cfg.tactile.force_scale_n
     patches = channel.reshape(2, 2, 14, 16, 14, 16).transpose(0, 1, 2, 4, 3, 5).reshape(2, 2, 196, 256)
     np.testing.assert_allclose(targets[:, :, 0].numpy(), patches, rtol=1e-6)
+
+
+def test_future_tactile_loss_is_the_squared_error_summed_over_a_patch():
+    """Paper's L_future: ||x_hat - x||^2 per patch (256 pixels), mean over taxel patches."""
+    model = tiny_model()
+    targets = model.force_targets
+    target = torch.zeros(1, 2, 5, 196, 256)
+    predicted = torch.full_like(target, 0.1)
+    assert float(targets.loss(predicted, target)) == pytest.approx(256 * 0.01, rel=1e-5)
+    predicted[..., ~targets.patch_has_taxel, :] = 7.0       # patches without taxels do not count
+    assert float(targets.loss(predicted, target)) == pytest.approx(2.56, rel=1e-5)
+
+
+def test_sftp_changes_the_backbone_update():
+    """With contact, the SFTP term's gradient on the VLM backbone is a sizeable part of the
+    update (as measured by LossGradients), and an AdamW step with it differs from one without."""
+    obs = observation(load_config("tiny"), batch=2, fraction=0.3, seed=1)
+    actions = torch.randn(2, 50, 64, generator=torch.Generator().manual_seed(2))
+    fixed = dict(noise=torch.randn(2, 50, 64, generator=torch.Generator().manual_seed(3)),
+                 tau=torch.tensor([0.3, 0.7]))
+    future = _future_forces(2, seed=4)
+    steps, grads = {}, {}
+    for weight in (0.0, 1.0):
+        model = tiny_model(recipe={"future_tactile_weight": weight}).train()
+        backbone = [p for n, p in model.named_parameters() if n.startswith("decoder.vlm.")]
+        before = [p.detach().clone() for p in backbone]
+        measured = LossGradients(model, weight).backward(
+            model.compute_loss(obs, actions, future, **fixed), measure=True)
+        grads[weight] = (torch.cat([p.grad.flatten() for p in backbone]), measured)
+        torch.optim.AdamW(model.parameters(), lr=1e-3).step()
+        steps[weight] = torch.cat([(p.detach() - b).flatten() for p, b in zip(backbone, before)])
+    flow_only, with_sftp = grads[0.0][0], grads[1.0][0]
+    sftp = (with_sftp - flow_only).norm()
+    measured = grads[1.0][1]
+    assert measured["grad/backbone/flow"] == pytest.approx(float(flow_only.norm()), rel=1e-4)
+    assert measured["grad/backbone/future_tactile"] == pytest.approx(float(sftp), rel=1e-3)
+    assert measured["grad/backbone/future_tactile_to_flow"] > 0.05, measured
+    assert grads[0.0][1]["grad/backbone/future_tactile"] == 0.0
+    assert (steps[1.0] - steps[0.0]).norm() > 0.05 * steps[0.0].norm()
 
 
 @pytest.mark.parametrize("variant, step", [("sparse", 10), ("dense", 1)])

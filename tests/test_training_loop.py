@@ -2,6 +2,7 @@
 resuming continues exactly, the schedule and the recipe files."""
 import dataclasses
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ from star_policy.model.policy import VTLAPolicy
 from star_policy.training import cli
 from star_policy.training.checkpoints import STATE_JSON, latest_checkpoint
 from star_policy.training.config import TrainConfig, load_train_config
-from star_policy.training.data import ChunkDataset
+from star_policy.training.data import ChunkDataset, dataset_norm_stats
 from star_policy.training.trainer import METRICS_FILE, Trainer, learning_rate
 
 
@@ -37,7 +38,10 @@ def test_a_few_steps_reduce_the_loss(dataset_dir, tmp_path):
     assert np.mean(losses[-4:]) < 0.8 * np.mean(losses[:4]), losses
     records = [json.loads(line) for line in (tmp_path / METRICS_FILE).read_text().splitlines()]
     assert [r["step"] for r in records] == list(range(1, 25))
-    assert {"flow", "future_tactile", "lr", "grad_norm", "s_per_step"} <= set(records[0])
+    assert {"flow", "future_tactile", "lr", "grad_norm", "s_per_step",
+            "grad/backbone/flow", "grad/backbone/future_tactile",
+            "grad/backbone/future_tactile_to_flow"} <= set(records[0])
+    assert all(r["grad/backbone/future_tactile_to_flow"] > 0 for r in records)
     policy = VTLAPolicy.from_checkpoint(latest_checkpoint(tmp_path))
     raw = ChunkDataset(dataset_dir, policy.model.cfg, policy.builder.prompt.tokenizer,
                        policy.norm_stats).raw_observation(0)
@@ -66,6 +70,43 @@ def test_resume_continues_exactly(dataset_dir, tmp_path):
         recipe().model, overrides={"max_token_len": 256}))
     with pytest.raises(ValueError, match="max_token_len"):
         Trainer(other, dataset_dir, tmp_path / "b", resume=True, log=lambda _: None)
+
+
+def test_init_from_starts_stage_two_with_fresh_optimizer_and_schedule(dataset_dir, tmp_path):
+    quiet = dict(log=lambda _: None)
+    Trainer(recipe(steps=3), dataset_dir, tmp_path / "stage1", **quiet).run()
+    stage1 = latest_checkpoint(tmp_path / "stage1")
+    task = tmp_path / "task"                      # the post-training data: other statistics
+    shutil.copytree(dataset_dir, task)
+    stats = json.loads((task / "norm_stats.json").read_text())
+    stats["relative_action"]["q99"] = [v + 0.5 for v in stats["relative_action"]["q99"]]
+    (task / "norm_stats.json").write_text(json.dumps(stats))
+
+    post = Trainer(recipe(steps=2), task, tmp_path / "stage2", init_from=stage1, **quiet)
+    start = VTLAPolicy.from_checkpoint(stage1).model.state_dict()
+    assert post.start_step == 0 and post.optimizer.state_dict()["state"] == {}
+    assert all(torch.equal(start[k], v) for k, v in post.model.state_dict().items())
+    new_q99 = dataset_norm_stats(task).action.q99
+    assert np.array_equal(post.norm_stats.action.q99, new_q99)           # default: recomputed
+    kept = Trainer(recipe(steps=2), task, tmp_path / "kept", init_from=stage1,
+                   norm_stats="checkpoint", **quiet)
+    assert np.array_equal(kept.norm_stats.action.q99, dataset_norm_stats(dataset_dir).action.q99)
+    result = post.run()
+    assert [r["step"] for r in result.history] == [1, 2]
+    assert result.history[0]["lr"] == pytest.approx(learning_rate(0, post.config.optimizer,
+                                                                  post.config.schedule, 2))
+    meta = json.loads((latest_checkpoint(tmp_path / "stage2") / STATE_JSON).read_text())
+    assert meta["step"] == 2 and meta["init_from"] == str(stage1)
+
+    again = Trainer(recipe(steps=4), task, tmp_path / "stage2", resume=True, init_from=stage1,
+                    **quiet)
+    assert again.start_step == 2                  # its own checkpoint wins over --init-from
+    other = dataclasses.replace(recipe(steps=2), model=dataclasses.replace(
+        recipe().model, overrides={"max_token_len": 256}))
+    with pytest.raises(ValueError, match="max_token_len"):
+        Trainer(other, task, tmp_path / "other", init_from=stage1, **quiet)
+    with pytest.raises(ValueError, match="norm_stats"):
+        Trainer(recipe(), task, tmp_path / "other", init_from=stage1, norm_stats="mean", **quiet)
 
 
 def test_bf16_autocast_step_and_keep_last(dataset_dir, tmp_path):

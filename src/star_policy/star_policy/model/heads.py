@@ -4,9 +4,12 @@ channel of the tactile image at future steps (T_S = {10, ..., 50}; DFTP: {1, ...
 
 Targets are rendered from future taxel forces (B, 2, H, 268) with the taxel layout
 (star_msgs_py.taxels): the normal-force channel (newtons / ``force_scale_n``) cut into the same
-16x16 patches the encoder sees. The loss is the paper's patch-wise squared error, averaged over
-the 256 pixels of a patch (so its weight does not depend on the patch size), over the patches
-that hold taxels (the others are zero by construction), the future steps, hands and batch.
+16x16 patches the encoder sees. The loss is the paper's (Sec. IV-B, L_future): the squared L2
+error of each patch, i.e. summed over its 256 pixels, averaged over the patches that hold taxels
+(the others are zero by construction), the future steps, hands and batch. The paper adds it to
+the flow loss unweighted (``recipe.future_tactile_weight`` 1.0). A mean over the pixels instead
+would be 1/256 of it: with sparse contact its gradient on the backbone faded to 0.6 % of the
+flow's within 150 ``tiny`` steps, so SFTP and "w/o SFTP" trained nearly the same model.
 """
 from __future__ import annotations
 
@@ -67,6 +70,6 @@ class ForcePatchTargets(nn.Module):
         return padded[..., self.patch_pixel_taxel] / self.force_scale
 
     def loss(self, predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-        """Patch-wise MSE over the patches that hold taxels."""
-        err = (predicted.float() - target).pow(2).mean(dim=-1)        # (B, 2, T, P)
+        """Squared L2 error per patch (summed over its pixels), mean over taxel patches."""
+        err = (predicted.float() - target).pow(2).sum(dim=-1)         # (B, 2, T, P)
         return err[..., self.patch_has_taxel].mean()

@@ -23,7 +23,7 @@ from star_msgs_py.cli import cli_main
 
 from .checkpoints import CHECKPOINTS_DIR
 from .config import load_train_config
-from .trainer import METRICS_FILE, Trainer
+from .trainer import METRICS_FILE, NORM_STATS_CHOICES, Trainer
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -5,6 +5,13 @@ Determinism: the model is initialised from ``run.seed``; step s trains on the ba
 ``StepBatchSampler`` assigns to s, with flow noise and times drawn from a generator seeded with
 (seed, s). Nothing depends on how many steps ran before in this process, so a run resumed from
 its checkpoint at step k continues exactly as the uninterrupted run would (tested).
+
+Two stages (paper appendix): stage 1 trains on the multi-task data; stage 2 post-trains on one
+task's demonstrations from a stage-1 checkpoint (``init_from``): its weights, with a fresh optimizer and schedule from step 0, and normalization
+statistics recomputed on the new dataset (``norm_stats="dataset"``, what openpi, whose
+pipeline the paper trains with, does for every training set) or kept from the checkpoint
+(``"checkpoint"``). ``resume`` continues a run's own last checkpoint instead; with both, a run
+that already has a checkpoint resumes it and one without starts from ``init_from``.
 """
 from __future__ import annotations
 
@@ -19,7 +26,11 @@ import numpy as np
 import torch
 import yaml
 
+from star_teleop.dataset.reader import dataset_tasks
+
 from ..model.checkpoint import load_checkpoint
+from ..model.config import config_diff
+from ..model.errors import CheckpointMismatchError
 from ..model.flow import sample_time
 from ..model.normalization import NormStats
 from ..model.tokenizer import make_tokenizer
@@ -27,7 +38,11 @@ from ..model.vtla import VTLAModel
 from .checkpoints import latest_checkpoint, load_training_state, save_training_checkpoint
 from .config import OptimizerSection, ScheduleSection, TrainConfig
 from .data import ChunkDataset, StepBatchSampler, TrainingBatch, collate, dataset_norm_stats
+from .grad_share import LossGradients
 
+NORM_STATS_CHOICES = ("dataset", "checkpoint")
+# Keys that only say how a fresh model is initialised; a stage-1 checkpoint may differ in them.
+INIT_ONLY_KEYS = ("recipe.vtp_init", "tactile.vtp_checkpoint")
 METRICS_FILE = "metrics.jsonl"
 CONFIG_FILE = "train_config.yaml"
 
@@ -65,8 +80,12 @@ class Trainer:
     """Trains a VTLA model on one dataset directory into a run directory."""
 
     def __init__(self, config: TrainConfig, dataset_dir: str | Path, run_dir: str | Path, *,
-                 resume: bool = False, log: Callable[[str], None] = print):
+                 resume: bool = False, init_from: str | Path | None = None,
+                 norm_stats: str = "dataset", log: Callable[[str], None] = print):
+        if norm_stats not in NORM_STATS_CHOICES:
+            raise ValueError(f"norm_stats must be one of {NORM_STATS_CHOICES}, got {norm_stats!r}")
         self.config, self.run_dir, self.log = config, Path(run_dir), log
+        self.init_from = None if init_from is None else Path(init_from)
         self.dataset_dir = Path(dataset_dir)
         run = config.run
         if run.num_threads:
@@ -74,22 +93,38 @@ class Trainer:
         model_cfg = config.model.build()
         torch.manual_seed(run.seed)
         self.model = VTLAModel(model_cfg).to(run.device)
-        self.model.initialize_for_training()
+        if self.init_from is None:
+            self.model.initialize_for_training()
         self.tokenizer = make_tokenizer(config.model.sentencepiece_model, model_cfg.state_bins)
         self.norm_stats = dataset_norm_stats(self.dataset_dir, config.data.normalization)
         self.start_step = 0
         o = config.optimizer
         self.optimizer = torch.optim.AdamW(self.model.parameters(), lr=o.lr, betas=o.betas,
                                            eps=o.eps, weight_decay=o.weight_decay)
-        if resume:
-            self._resume(model_cfg)
+        self.gradients = LossGradients(self.model, model_cfg.recipe.future_tactile_weight)
+        resumed = resume and self._resume(model_cfg)
+        if self.init_from is not None and not resumed:
+            self._initialize_from(model_cfg, keep_stats=norm_stats == "checkpoint")
         self.dataset = ChunkDataset(self.dataset_dir, model_cfg, self.tokenizer, self.norm_stats)
 
-    def _resume(self, model_cfg) -> None:
+    def _initialize_from(self, model_cfg, keep_stats: bool) -> None:
+        """Stage 2: the weights of checkpoint ``init_from``, step 0, this run's fresh optimizer."""
+        ckpt = load_checkpoint(self.init_from, device=self.config.run.device)
+        diff = [d for d in config_diff(model_cfg, ckpt.model.cfg)
+                if not d.startswith(INIT_ONLY_KEYS)]
+        if diff:
+            raise CheckpointMismatchError(f"--init-from checkpoint {self.init_from}", config=diff)
+        self.model.load_state_dict(ckpt.model.state_dict())
+        if keep_stats:
+            self.norm_stats = ckpt.norm_stats
+        self.log(f"[train] initialised from {self.init_from} (normalization statistics of the "
+                 f"{'checkpoint' if keep_stats else 'dataset'}); fresh optimizer, step 0")
+
+    def _resume(self, model_cfg) -> bool:
         latest = latest_checkpoint(self.run_dir)
         if latest is None:
             self.log(f"[train] no checkpoint in {self.run_dir} to resume from: starting at step 0")
-            return
+            return False
         ckpt = load_checkpoint(latest, expected_config=model_cfg, device=self.config.run.device)
         self.model.load_state_dict(ckpt.model.state_dict())
         if not _same_stats(ckpt.norm_stats, self.norm_stats):
@@ -98,6 +133,7 @@ class Trainer:
         self.norm_stats = ckpt.norm_stats
         self.start_step = int(load_training_state(latest, self.optimizer)["step"])
         self.log(f"[train] resumed from {latest} at step {self.start_step}")
+        return True
 
     def _loader(self, steps: int) -> torch.utils.data.DataLoader:
         c = self.config
@@ -108,7 +144,10 @@ class Trainer:
             self.dataset, batch_sampler=sampler, collate_fn=collate, num_workers=workers,
             worker_init_fn=_one_thread if workers else None, persistent_workers=False)
 
-    def train_step(self, step: int, batch: TrainingBatch) -> dict[str, float]:
+    def train_step(self, step: int, batch: TrainingBatch, measure: bool = False
+                   ) -> dict[str, float]:
+        """One optimizer step; ``measure`` adds each loss's gradient on the shared parameters
+        (grad_share.py) to the returned metrics."""
         c, model = self.config, self.model
         lr = learning_rate(step, c.optimizer, c.schedule, c.run.steps)
         for group in self.optimizer.param_groups:
@@ -121,7 +160,7 @@ class Trainer:
                                         batch.future_forces.to(model.device), noise=noise, tau=tau,
                                         action_valid=batch.action_valid.to(model.device))
         self.optimizer.zero_grad(set_to_none=True)
-        losses["loss"].backward()
+        shares = self.gradients.backward(losses, measure)
         clip = c.optimizer.grad_clip_norm
         norm = torch.nn.utils.clip_grad_norm_(model.parameters(), clip if clip > 0 else math.inf)
         if not torch.isfinite(norm):
@@ -129,7 +168,7 @@ class Trainer:
                                      f"losses {({k: float(v) for k, v in losses.items()})}")
         self.optimizer.step()
         return {"lr": lr, "grad_norm": float(norm),
-                **{k: float(v.detach()) for k, v in losses.items()}}
+                **{k: float(v.detach()) for k, v in losses.items()}, **shares}
 
     def run(self, steps: int | None = None, time_budget_s: float | None = None) -> TrainResult:
         """Train until step ``steps`` (default: the recipe's ``run.steps``), or stop after the
@@ -154,15 +193,15 @@ class Trainer:
         with open(self.run_dir / METRICS_FILE, "a", encoding="utf-8") as metrics:
             for step, batch in enumerate(self._loader(steps), start=self.start_step):
                 data_time += time.perf_counter() - wait
-                window.append(self.train_step(step, batch))
                 done = step + 1
+                log_now = done % c.run.log_every == 0 or done == steps
+                window.append(self.train_step(step, batch, measure=log_now))
                 out_of_time = time.monotonic() > deadline
                 if out_of_time:
                     steps = done
-                if done % c.run.log_every == 0 or done == steps:
+                if log_now or out_of_time:
                     elapsed = time.perf_counter() - tic
-                    record = {"step": done, **{k: float(np.mean([w[k] for w in window]))
-                                               for k in window[0]},
+                    record = {"step": done, **_window_means(window),
                               "s_per_step": elapsed / len(window),
                               "data_fraction": data_time / max(elapsed, 1e-9)}
                     history.append(record)
@@ -182,12 +221,20 @@ class Trainer:
         return TrainResult(final, checkpoint, history)
 
     def save(self, step: int) -> Path:
-        info = {"train_config": self.config.to_dict(), "dataset": str(self.dataset_dir)}
+        info = {"train_config": self.config.to_dict(), "dataset": str(self.dataset_dir),
+                "tasks": dataset_tasks(self.dataset_dir),     # star-eval's default --task
+                "init_from": None if self.init_from is None else str(self.init_from)}
         path = save_training_checkpoint(self.run_dir, step, self.model, self.norm_stats,
                                         self.tokenizer, self.optimizer, info,
                                         self.config.run.keep_last)
         self.log(f"[train] checkpoint {path}")
         return path
+
+
+def _window_means(window: list[dict[str, float]]) -> dict[str, float]:
+    """Each metric's mean over the steps of a log period that report it."""
+    keys = dict.fromkeys(k for w in window for k in w)
+    return {k: float(np.mean([w[k] for w in window if k in w])) for k in keys}
 
 
 def _same_stats(a: NormStats, b: NormStats) -> bool:
