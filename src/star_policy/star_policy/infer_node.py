@@ -19,7 +19,9 @@ model, answer each observation with the recorded chunk of the running episode's 
 model errors each log one throttled warning and the node holds its last command.
 ``lockstep.enabled`` (evaluation): ticks follow the sim instead of the timer and the node
 permits the sim's progress (:mod:`star_policy.lockstep_link`); observations are then
-subscribed reliably.
+subscribed reliably. When the node clock jumps back (the sim restarted, sim time starts again
+at 0) or switches clocks, the node starts afresh as on ``enabled`` and logs one line
+(:mod:`star_msgs_py.clock_jumps`).
 """
 from __future__ import annotations
 
@@ -33,6 +35,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import SetParametersResult
 
 from star_msgs_py import contract
+from star_msgs_py.clock_jumps import ClockJump, watch_clock_jumps
 from star_msgs_py.contract import BASE_FRAME, CAMERAS, POLICY_NODE_NAME, SIDES, hand_joint_names
 from star_msgs_py.episode_codec import decode_episode_status
 from star_msgs_py.errors import ContractError
@@ -113,6 +116,7 @@ class PolicyNode(Node):
                                       self.lockstep.chunk_done if self.lockstep else None).start()
         if self.lockstep is None:
             self.create_timer(1.0 / s.rate_hz, self._tick)
+        self._clock_jumps = watch_clock_jumps(self, self._on_clock_jump)
         if s.stats_period_s > 0:
             self._stats_from: dict[str, int] = {}
             self.create_timer(s.stats_period_s, self._log_stats,
@@ -234,6 +238,15 @@ class PolicyNode(Node):
                 self.get_logger().info("enabled: starting afresh from new observations"
                                        if param.value else "disabled: no commands")
         return SetParametersResult(successful=True)
+
+    def _on_clock_jump(self, jump: ClockJump) -> str:
+        """Chunks, the last command and observations are stamped in the old time: drop them."""
+        if self.lockstep is not None:
+            self.lockstep.scheduler.clock_jumped()
+        else:
+            self.controller.reset(self._now_ns(), enabled=self.controller.enabled)
+        return ("starting afresh from new observations" if self.controller.enabled
+                else "dropped the old observations (disabled)")
 
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds

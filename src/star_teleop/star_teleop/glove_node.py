@@ -5,7 +5,11 @@ and the paddle; publishes ``/<side>_hand/joint_command`` and ``/<side>_arm/ee_co
 glove rate. Each hand is retargeted on its own worker thread (the executor thread only decodes
 messages), so a slow solve never stalls the other hand or the callbacks; a worker that falls
 behind skips to the newest glove frame. Glove silence beyond ``glove_timeout_s`` holds the last
-commands and warns; malformed or NaN messages are rejected with a throttled warning.
+commands and warns; malformed or NaN messages are rejected with a throttled warning. When the
+node clock jumps back (``use_sim_time`` and a restarted sim) each arm clutch lets go and the
+end-effector pose is forgotten, so an engaged arm re-anchors on the restarted robot's pose
+instead of commanding the old offset; one log line says so (the glove and tracker watchdogs
+run on the monotonic clock and need nothing).
 """
 from __future__ import annotations
 
@@ -20,6 +24,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import Joy, JointState
 
+from star_msgs_py.clock_jumps import ClockJump, watch_clock_jumps
 from star_msgs_py.contract import BASE_FRAME, SERVICES, SIDES, hand_joint_names, service_class, topic
 from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
 from star_msgs_py.pose_codec import decode_pose, encode_pose
@@ -145,6 +150,7 @@ class GloveTeleopNode(Node):
         self.create_timer(1.0 / self.config.node.hold_rate_hz, self._watchdog,
                           callback_group=MutuallyExclusiveCallbackGroup())
         self._running = True
+        self._clock_jumps = watch_clock_jumps(self, self._on_clock_jump)
         for state in self.sides.values():
             state.worker.start()
         self.get_logger().info(f"glove teleoperation for {sides}; press paddle button "
@@ -232,6 +238,14 @@ class GloveTeleopNode(Node):
             self.get_logger().error(f"paddle {action}: recorder refused: {why}")
         else:
             self.get_logger().info(f"paddle {action}: {response.message or 'ok'}")
+
+    def _on_clock_jump(self, jump: ClockJump) -> str:
+        """The robot may have restarted: re-anchor the arms on their next fresh pose."""
+        for state in self.sides.values():
+            with state.lock:
+                state.clutch = ArmClutch(self.config.arm)
+                state.ee_pose = None
+        return "arm clutches released; an active arm re-engages at its next end-effector pose"
 
     # -- worker (one thread per side): retarget and publish --------------------------------------
     def _work(self, state: _Side) -> None:

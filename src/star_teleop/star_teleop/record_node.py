@@ -5,6 +5,9 @@ Thin shell over ``recording.recorder.EpisodeRecorder``: serialized (``raw=True``
 subscriptions with message info, the contract's start/stop/discard services (a burst of up to
 ``services.queue_depth`` calls is answered in full; a request it cannot honour is refused with
 why), the parameters, and a 1 Hz graph refresh (offered QoS, publisher counts) while recording.
+When the node clock jumps back (``use_sim_time`` and a restarted sim) a running episode ends
+as failed at the last time of the old clock (its log times would otherwise run backwards); one
+log line says so, and the next start begins a fresh episode.
 """
 from __future__ import annotations
 
@@ -16,6 +19,7 @@ from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
 
+from star_msgs_py.clock_jumps import ClockJump, watch_clock_jumps
 from star_msgs_py.contract import SERVICES, message_class, topic
 from star_msgs_py.qos import subscriber_qos
 from star_msgs_py.runtime import node_main, topic_parameter
@@ -85,6 +89,7 @@ class RecorderNode(Node):
                              ("recorder/discard", self._discard)):
             contract_service(self, key, handler, callback_group=service_group)
         self.create_timer(1.0, self._refresh_graph, callback_group=service_group)
+        self._clock_jumps = watch_clock_jumps(self, self._on_clock_jump)
         self._warn_unfinished()
         self.get_logger().info(
             f"recording {len(topics)} topics to {self.settings.output_path} "
@@ -167,6 +172,12 @@ class RecorderNode(Node):
         response.message = result.summary()
         (self.get_logger().info if response.success else self.get_logger().error)(result.summary())
         return response
+
+    def _on_clock_jump(self, jump: ClockJump) -> str:
+        before_ns = self.get_clock().now().nanoseconds - jump.delta_ns   # the old clock's last
+        name = self.recorder.end(before_ns, f"ended: {jump.describe()}")
+        return (f"episode {name} ended as failed at the old clock's last time" if name
+                else "no episode was recording")
 
     def _episode_failed(self, result: EpisodeResult) -> None:
         self.get_logger().error(result.summary())

@@ -93,6 +93,13 @@ class LockstepScheduler:
                 self.controller.reset(self.hold.time_ns + 1 if self.hold else 0, enabled=enabled)
                 self.epoch = None
 
+    def clock_jumped(self) -> None:
+        """The node clock jumped back (a restarted sim may reuse the old epoch's stamps): forget
+        the episode and the hold; the next hold starts the policy afresh."""
+        with self._lock:
+            self.hold, self.epoch = None, None
+            self.controller.reset(0, enabled=self.enabled)
+
     def chunk_done(self, snapshot: Snapshot) -> None:
         """The worker finished (delivered, refused or failed) the chunk of ``snapshot``."""
         with self._lock:

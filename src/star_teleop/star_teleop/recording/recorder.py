@@ -92,6 +92,8 @@ class _Episode:
     stopping: bool = False
     discard: bool = False
     stop_ns: int | None = None
+    outcome: str = OUTCOME_SUCCESS      # how a stop seals the file
+    reason: str = ""
     result: EpisodeResult | None = None
     thread: threading.Thread | None = None
     started_monotonic: float = field(default_factory=time.monotonic)
@@ -228,6 +230,16 @@ class EpisodeRecorder:
         """Stop the episode and delete its directory."""
         return self._finish(now_ns, discard=True, info=None)
 
+    def end(self, now_ns: int, reason: str) -> str | None:
+        """End the running episode now as failed, for ``reason`` (e.g. its clock jumped back),
+        without waiting: the writer drains what was queued and seals the file; the result goes
+        to ``on_episode_end``. Returns the episode's name, or None when none was recording."""
+        try:
+            return self._finish(now_ns, discard=False, info=None, outcome=OUTCOME_FAILED,
+                                reason=reason, wait=False).name
+        except EpisodeError:
+            return None
+
     def shutdown(self, now_ns: int) -> EpisodeResult | None:
         """Close a running episode cleanly (node shutdown); None when idle."""
         try:
@@ -244,7 +256,8 @@ class EpisodeRecorder:
             name = f"{base}_{k}"
         return name
 
-    def _finish(self, now_ns: int, *, discard: bool, info: EpisodeInfo | None) -> EpisodeResult:
+    def _finish(self, now_ns: int, *, discard: bool, info: EpisodeInfo | None,
+                outcome: str = OUTCOME_SUCCESS, reason: str = "", wait: bool = True):
         with self._cond:
             ep = self._episode
             if ep is None or ep.stopping:
@@ -252,9 +265,12 @@ class EpisodeRecorder:
                     ep is None and self.last_result is not None) else ""
                 raise EpisodeError(f"no episode is being recorded{last}")
             ep.stopping, ep.discard, ep.stop_ns = True, discard, int(now_ns)
+            ep.outcome, ep.reason = outcome, reason
             if info is not None:
                 ep.info = info
             self._cond.notify_all()
+        if not wait:
+            return ep
         ep.thread.join()
         return ep.result
 
@@ -291,8 +307,8 @@ class EpisodeRecorder:
                 shutil.rmtree(ep.path.parent, ignore_errors=True)
                 self._end(ep, "discarded", "", deleted=True)
             else:
-                ep.writer.close(self._final_records(ep, OUTCOME_SUCCESS, ""))
-                self._end(ep, OUTCOME_SUCCESS, "")
+                ep.writer.close(self._final_records(ep, ep.outcome, ep.reason))
+                self._end(ep, ep.outcome, ep.reason)
         except Exception as exc:  # a write error ends the episode; the node keeps serving
             failure = exc
         if failure is not None:
