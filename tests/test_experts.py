@@ -54,3 +54,18 @@ def test_earbud_expert_grasps_rolls_over_and_releases_the_earbud():
     earbud = sim.object_poses()[0]
     assert rotations.to_matrix(earbud[3:])[2, 2] < np.cos(np.radians(170))   # upside down
     assert 0.02 < np.linalg.norm(earbud[:2] - first.objects["earbud"][:2]) < 0.08   # rolled along
+
+
+def test_postcard_expert_slides_hands_over_and_drops_the_card_into_the_box():
+    # seed 0: the card lies flat on the right; the right hand slides it over the edge, the left
+    # pinches the overhang and drops it into the box on the left
+    sim = Simulation(SimConfig.load(None, task="postcard_retrieval", seed=0, realtime=False,
+                                    render={"width": 64, "height": 64}))
+    first = observe(sim, 0.0)
+    expert = plan_episode(sim.task, 0, first, variation_seed=1)
+    status = rollout(sim, expert.action, 40.0, jitter_rng=np.random.default_rng(0),
+                     done=lambda: expert.done)
+    assert expert.done and status.sequence == "111"           # slide, grasp, place
+    card, box = sim.object_poses()[0], sim.task.regions["box"]
+    assert np.all(np.abs(card[:2] - box.center[:2]) < box.half_size[:2])   # inside the box
+    assert card[1] > first.objects[sim.task.objects[0]["name"]][1] + 0.1  # handed over leftward

@@ -29,7 +29,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from star_msgs_py import rotations
-from star_msgs_py.contract import HAND_ACTUATED_JOINTS, SIDES
 from star_msgs_py.vectors import EE_SLICES, HAND_SLICES
 
 from ..tasks.spec import TaskSpec
@@ -354,12 +353,8 @@ def plan(task: TaskSpec, first: Observation, cfg: dict, variation: Variation,
     home = first.state[EE_SLICES[side]].copy()
     high = np.r_[home[:3] + [0.0, 0.0, cfg["clearance"]], home[3:]]
     row = _Row(task)
-    low, high_q = np.array([geometry.spec["actuated"][j] for j in HAND_ACTUATED_JOINTS], float).T
 
     def attempt(obs: Observation, k: int, start: np.ndarray) -> Script:
-        start = start.copy()
-        for s in SIDES:   # hold measured joints as commands within their limits (no warnings)
-            start[HAND_SLICES[s]] = np.clip(start[HAND_SLICES[s]], low, high_q)
         steps = _Attempt(grasp, half, cfg, times, grip_n, place, float(task.table["height"]))
         if k == 0:
             first_moves = [Phase("raise", times["raise"], {ee: high, hand: grasp.pull_q})]

@@ -15,12 +15,23 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cache
 
 import numpy as np
 
 from star_msgs_py import rotations
-from star_msgs_py.contract import SIDES
+from star_msgs_py.contract import HAND_ACTUATED_JOINTS, SIDES
 from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, check_vector
+
+from ..description.hand import load_hand_spec
+
+
+@cache
+def _hand_limits() -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper limits (rad) of a hand's 10 actuated joints, contract order."""
+    actuated = load_hand_spec()["actuated"]
+    low, high = np.array([actuated[j] for j in HAND_ACTUATED_JOINTS], float).T
+    return low, high
 
 PARTS = {f"{side}_{part}": (EE_SLICES if part == "ee" else HAND_SLICES)[side]
          for side in SIDES for part in ("ee", "hand")}
@@ -79,6 +90,9 @@ class Script:
             raise ValueError(f"unknown script targets {sorted(unknown)}; known: {sorted(PARTS)}")
         self.phases = phases
         self.command = check_vector(start, what="script start").astype(np.float64).copy()
+        for side in SIDES:      # a measured start may lie a hair past a limit: hold it inside
+            self.command[HAND_SLICES[side]] = np.clip(self.command[HAND_SLICES[side]],
+                                                      *_hand_limits())
         self.index = 0
         self.failure: str | None = None
         self._from = self.command.copy()
