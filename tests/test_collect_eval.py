@@ -85,7 +85,8 @@ def test_trials_report_sr_and_tcr_from_the_sims_episode_status(tmp_path):
 def test_eval_command_runs_sim_and_policy_and_writes_the_report(tmp_path, capsys):
     ckpt = tiny_checkpoint(tmp_path / "ckpt")
     out = tmp_path / "eval.json"
-    assert eval_cli.main(["--checkpoint", str(ckpt), "--episodes", "1", "--seconds", "1.5",
+    assert eval_cli.main(["--checkpoint", str(ckpt), "--task", "multi_object_grasping",
+                          "--episodes", "1", "--seconds", "1.5",
                           "--seed", "3", "--render-size", "64", "--report", str(out)]) == 0
     assert "SR 0.00, TCR 0.000" in capsys.readouterr().out
     report = json.loads(out.read_text())

@@ -10,7 +10,8 @@ Lockstep by default (``--no-lockstep``: the sim runs free): the sim waits for th
 whose chunks count as arriving ``--latency-s`` after their request in sim time, so a trial's
 outcome does not depend on this computer (:mod:`star_policy.control.lockstep`); the policy's
 sampling noise is seeded (``--noise-seed``). ``--task`` takes a comma-separated list or
-``all``; the report has SR and TCR per task. ``--video DIR``: one MP4 per trial and a PNG
+``all`` (default: the tasks of the dataset the checkpoint was trained on, as star-train recorded
+them); the report has SR and TCR per task. ``--video DIR``: one MP4 per trial and a PNG
 chart of SR/TCR per task; ``--mcap DIR``: the MCAP of every failed trial (``--keep-all-mcap``:
 of every trial).
 
@@ -101,6 +102,35 @@ def task_list(text: str) -> list[str]:
     return tasks
 
 
+def trained_tasks(checkpoint: str | Path) -> list[str]:
+    """The tasks of the dataset a checkpoint was trained on: recorded in its
+    ``train_state.json`` by star-train, else read from the dataset it names there, if that is
+    still on disk; [] when neither says."""
+    from star_teleop.dataset.reader import dataset_tasks
+
+    from ..training.checkpoints import STATE_JSON
+
+    state = Path(checkpoint) / STATE_JSON
+    if not state.is_file():
+        return []
+    info = json.loads(state.read_text(encoding="utf-8"))
+    if info.get("tasks"):
+        return list(info["tasks"])
+    return dataset_tasks(info["dataset"]) if info.get("dataset") else []
+
+
+def default_tasks(checkpoint: str | None, external: bool) -> list[str]:
+    """``--task`` left out: the tasks the checkpoint was trained on (every one of them)."""
+    if external or not checkpoint:
+        raise ValueError("--task is required with --external (the policy node's checkpoint is "
+                         "not known here)")
+    tasks = trained_tasks(checkpoint)
+    if not tasks:
+        raise ValueError(f"--task is required: checkpoint {checkpoint} does not say which "
+                         f"tasks it was trained on (no train_state.json naming its dataset)")
+    return task_list(",".join(tasks))
+
+
 def policy_summary(policy, checkpoint, parameters: dict | None) -> dict:
     """The in-process policy node's counters and timing: model wall time per chunk, and the
     latency that matters in the loop, newest observation -> first command, in sim time."""
@@ -122,7 +152,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--replay", type=Path, metavar="DATASET",
                         help="replay this exported sim dataset's episodes instead of a checkpoint "
                              "(default: all its episodes of --task, or of every task)")
-    parser.add_argument("--task", default=None, help="default multi_object_grasping")
+    parser.add_argument("--task", default=None,
+                        help="task, comma-separated tasks or 'all' (default: the tasks of the "
+                             "dataset the checkpoint was trained on)")
     parser.add_argument("--episodes", type=int, default=None, help="default 10")
     parser.add_argument("--seed", type=int, default=None, help="seed of the first trial (1000)")
     parser.add_argument("--seconds", type=float, default=None,
@@ -151,7 +183,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
     if args.replay is not None:
         return _replay_main(parser, args)
-    args.task = args.task or "multi_object_grasping"
     args.episodes = 10 if args.episodes is None else args.episodes
     args.seed = 1000 if args.seed is None else args.seed
     args.seconds = 12.0 if args.seconds is None else args.seconds
@@ -164,9 +195,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         params["temporal_ensemble"] = True
     params["inference.seed"] = args.noise_seed
     try:
-        tasks = task_list(args.task)
+        if args.task is None:
+            tasks = default_tasks(args.checkpoint, args.external)
+            print(f"[eval] task(s) {', '.join(tasks)}: the checkpoint's training dataset")
+        else:
+            tasks = task_list(args.task)
     except ValueError as exc:
         parser.error(str(exc))
+    if args.task is not None and args.checkpoint:
+        trained = trained_tasks(args.checkpoint)
+        if trained and not set(tasks) & set(trained):
+            print(f"[eval] warning: checkpoint {args.checkpoint} was trained on "
+                  f"{', '.join(trained)}, not on {', '.join(tasks)}", file=sys.stderr)
     if not args.external:
         force_localhost_discovery()
         claim_domain_id()

@@ -21,6 +21,14 @@ def load_index(dataset_dir: str | Path) -> dict:
     return json.loads((Path(dataset_dir) / layout.INDEX_FILE).read_text(encoding="utf-8"))
 
 
+def dataset_tasks(dataset_dir: str | Path) -> list[str]:
+    """The tasks of the dataset's episodes (``dataset.json``), sorted, each once; [] for a
+    directory without ``dataset.json``."""
+    if not (Path(dataset_dir) / layout.INDEX_FILE).is_file():
+        return []
+    return sorted({str(e["task"]) for e in load_index(dataset_dir)["episodes"] if e.get("task")})
+
+
 def open_episode(path: str | Path) -> h5py.File:
     """An episode file, read-only, after checking its format."""
     handle = h5py.File(path, "r")
