@@ -14,10 +14,11 @@ from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
 from recorder_helpers import TrafficPublisher, call_trigger
+from star_msgs_py.contract import TOPICS
 from synthetic_episodes import full_episode_stamps, write_episode
 from star_teleop.dataset.export import ExportError, export_episode
 from star_teleop.recording.episode_metadata import (EPISODE_RECORD, STATS_RECORD, TOPICS_RECORD,
-                                                    last_record)
+                                                    last_record, parse_stats_record)
 from star_teleop.recording.recover import is_finished, recover_file, scan, seal
 from star_teleop.recording.synthetic_traffic import SyntheticRobot
 
@@ -78,7 +79,11 @@ def test_kill_9_mid_episode_then_recover_loses_at_most_about_one_second(ros, tmp
     assert lost_s <= 1.0, f"lost {lost_s:.2f} s of /joint_states to kill -9"
     episode = last_record(metadata, EPISODE_RECORD)
     assert episode["outcome"] == "recovered" and episode["task"] == "crash"
-    assert "written" in last_record(metadata, STATS_RECORD)["/joint_states"]
+    counters = parse_stats_record(last_record(metadata, STATS_RECORD))   # the last flush's, kept
+    kept = {t: sum(1 for topic, _ in messages if topic == t) for t in counters}
+    for topic, c in counters.items():
+        assert c.written == kept[topic] and c.unaccounted() == 0 and not c.complete, (topic, c)
+    assert counters["/joint_states"].received > 0
     assert last_record(metadata, TOPICS_RECORD)["joint_states"] == "/joint_states"   # for export
     with AnyReader([path.parent]) as reader:       # metadata.yaml rewritten for rosbag2 tools
         assert sum(1 for _ in reader.messages()) == len(messages)
@@ -104,6 +109,11 @@ def test_file_size_limit_ends_the_episode_cleanly_and_the_node_keeps_serving(ros
         assert summary.statistics.message_count == len(messages) > 0
         episode = last_record(metadata, EPISODE_RECORD)
         assert episode["outcome"] == "failed" and "File too large" in episode["reason"]
+        counters = parse_stats_record(last_record(metadata, STATS_RECORD))
+        for topic, c in counters.items():    # received = written + dropped, written = in the file
+            assert c.unaccounted() == 0 and c.complete, (topic, c)
+            assert c.written == sum(1 for t, _ in messages if t == topic), (topic, c)
+        assert counters[TOPICS["head_camera/image"].name].dropped_write_error > 0
         rosbag2 = yaml.safe_load(last_record(metadata, "rosbag2")["serialized_metadata"])
         assert rosbag2["message_count"] == len(messages)
         again = call_trigger(ros, "recorder/start")       # the node still serves

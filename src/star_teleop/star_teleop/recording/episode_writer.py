@@ -115,9 +115,13 @@ class EpisodeWriter:
     def add_rosbag2_metadata(self) -> None:
         self.add_metadata(rb.ROSBAG2_METADATA_NAME, rb.rosbag2_metadata_record(self.bag_metadata()))
 
-    def flush(self) -> None:
-        """Close the chunk in progress and hand everything to the OS (fsync if configured)."""
+    def flush(self, records: Sequence[tuple[str, Mapping[str, str]]] = ()) -> None:
+        """Close the chunk in progress, append the metadata ``records`` after it (so they describe
+        every message before them) and hand everything to the OS (fsync if configured)."""
         self._mcap.flush()
+        for name, data in records:
+            self.add_metadata(name, data)
+        self._file.flush()
         if self._fsync:
             os.fsync(self._file.fileno())
 

@@ -3,9 +3,12 @@ writer thread, with every lost message counted.
 
 ``offer`` runs on the executor thread and only parses the header stamp out of the CDR bytes
 and appends to the queue; the writer thread owns the MCAP file, flushes a chunk at least every
-``flush_period_s`` (so a ``kill -9`` loses at most about that much), and on a write error (full
-disk, I/O error) ends the episode: it counts what was still queued as dropped, seals a readable
-file and reports why. No ROS import: the node shell passes bytes and nanoseconds.
+``flush_period_s`` (so a ``kill -9`` loses at most about that much) followed by the counters so
+far (``star-recover`` keeps them), and on a write error (full disk, I/O error) ends the episode:
+it counts what was still queued, and what it had written to chunks the disk never got, as
+dropped, seals a readable file and reports why. Every received message is counted as written
+or dropped on every path (``TopicCounters.unaccounted``). No ROS import: the node shell passes
+bytes and nanoseconds on one clock (the node's).
 """
 from __future__ import annotations
 
@@ -89,6 +92,7 @@ class _Episode:
     queue: deque = field(default_factory=deque)
     queued_bytes: int = 0
     last_sequence: dict[int, int] = field(default_factory=dict)
+    last_log_ns: int | None = None      # newest receive time offered (the episode's clock)
     stopping: bool = False
     discard: bool = False
     stop_ns: int | None = None
@@ -161,6 +165,8 @@ class EpisodeRecorder:
                 return True
             counters = ep.counters[topic_index]
             counters.received += 1
+            if ep.last_log_ns is None or item.log_ns > ep.last_log_ns:
+                ep.last_log_ns = item.log_ns
             if sequence is not None:
                 last = ep.last_sequence.get(topic_index)
                 if (last is not None and sequence > last + 1
@@ -278,6 +284,7 @@ class EpisodeRecorder:
         channel_ids: dict[int, int] = {}
         period = self.settings.flush_period_s
         next_flush = time.monotonic() + period
+        last_counters: dict[str, str] | None = None
         failure: BaseException | None = None
         try:
             while True:
@@ -298,7 +305,11 @@ class EpisodeRecorder:
                         ep.queued_bytes -= len(item.data)
                         ep.counters[item.topic_index].written += 1
                 if time.monotonic() >= next_flush:
-                    ep.writer.flush()
+                    with self._cond:
+                        counters = self._counters_record(ep)
+                    ep.writer.flush([] if counters == last_counters else
+                                    [(STATS_RECORD, counters)])
+                    last_counters = counters
                     next_flush = time.monotonic() + period
                 if item is None and ep.stopping:
                     break
@@ -314,14 +325,15 @@ class EpisodeRecorder:
         if failure is not None:
             self._fail(ep, failure)
 
-    def _final_records(self, ep: _Episode, outcome: str, reason: str,
-                       written: Mapping[str, int] | None = None) -> list[tuple[str, dict]]:
-        counters = {}
-        for topic, c in zip(self.topics, ep.counters):
-            if written is not None:
-                c.written = written.get(topic.name, 0)
-            counters[topic.name] = c
-        stop_ns = ep.stop_ns if ep.stop_ns is not None else time.time_ns()
+    def _counters_record(self, ep: _Episode) -> dict[str, str]:
+        """The ``star_recorder`` record of the counters now (lock held)."""
+        return stats_record({t.name: c for t, c in zip(self.topics, ep.counters)})
+
+    def _final_records(self, ep: _Episode, outcome: str, reason: str) -> list[tuple[str, dict]]:
+        counters = {t.name: c for t, c in zip(self.topics, ep.counters)}
+        # The stop time on the episode's clock: the request's, else (a write error) the newest
+        # receive time (the start's clock too: both come from the node).
+        stop_ns = ep.stop_ns if ep.stop_ns is not None else (ep.last_log_ns or ep.start_ns)
         return [(EPISODE_RECORD, episode_record(ep.name, ep.info, outcome, reason=reason,
                                                 start_ns=ep.start_ns, stop_ns=stop_ns)),
                 (STATS_RECORD, stats_record(counters))]
@@ -335,10 +347,24 @@ class EpisodeRecorder:
             ep.queue.clear()
             ep.queued_bytes = 0
         ep.writer.abandon()
+        # Handed to the writer (counted written) but maybe in a chunk that never reached the
+        # disk: what the sealed file does not hold is dropped by the write error.
+        handed = [(c.written, c.dropped_write_error) for c in ep.counters]
+        by_name = {t.name: k for k, t in enumerate(self.topics)}
+
+        def records_for(kept: Mapping[str, int]) -> list[tuple[str, dict]]:
+            for k, c in enumerate(ep.counters):    # from the same baseline on every call
+                c.written, c.dropped_write_error = handed[k]
+            for name, k in by_name.items():
+                in_file = kept.get(name, 0)
+                c = ep.counters[k]
+                c.dropped_write_error += c.written - in_file
+                c.written = in_file
+            return self._final_records(ep, OUTCOME_FAILED, reason)
+
         readable = True
         try:
-            report = seal(ep.path, lambda kept: self._final_records(ep, OUTCOME_FAILED, reason,
-                                                                    written=kept))
+            report = seal(ep.path, records_for)
             if not report.already_finished:
                 write_bag_metadata_file(ep.path.parent, report.bag_metadata)
         except Exception as exc:  # even sealing failed: say so, keep the file for star-recover

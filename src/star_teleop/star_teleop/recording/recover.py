@@ -34,8 +34,8 @@ from mcap.stream_reader import get_chunk_data_stream
 from star_msgs_py.cli import cli_main
 
 from . import rosbag2_format as rb
-from .episode_metadata import (EPISODE_RECORD, OUTCOME_RECOVERED, STATS_RECORD, TopicCounters,
-                               last_record, stats_record)
+from .episode_metadata import (EPISODE_RECORD, OUTCOME_RECOVERED, STATS_RECORD, last_record,
+                               parse_stats_record, recovered_counters, stats_record)
 from .episode_writer import fsync_directory, write_bag_metadata_file
 
 MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
@@ -410,13 +410,16 @@ def recover_file(path: Path, reason: str = "the recorder stopped without closing
     found = scan(path)
     if found.finished:
         return SealReport(path, already_finished=True)
-    episode = last_record(metadata_records(found), EPISODE_RECORD) or {}
+    records = metadata_records(found)
+    episode = last_record(records, EPISODE_RECORD) or {}
     episode.update(outcome=OUTCOME_RECOVERED, reason=reason)
+    stats = last_record(records, STATS_RECORD)     # the recorder's counters at its last flush
+    last = parse_stats_record(stats) if stats else {}
 
     def records_for(kept: dict[str, int]):
-        # The counters of what was received or dropped died with the recorder process.
-        return [(EPISODE_RECORD, episode),
-                (STATS_RECORD, stats_record({t: TopicCounters(written=n) for t, n in kept.items()}))]
+        # What came after the last counters record died with the recorder: not complete.
+        return [(EPISODE_RECORD, episode), (STATS_RECORD, stats_record(
+            {t: recovered_counters(last.get(t), kept.get(t, 0)) for t in {*kept, *last}}))]
 
     report = seal(path, records_for, found=found)
     write_bag_metadata_file(path.parent, report.bag_metadata)
