@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from policy_fixtures import synthetic_dataset
+from star_policy.model.checkpoint import load_checkpoint
 from star_policy.model.config import ConfigError
 from star_policy.model.policy import VTLAPolicy
 from star_policy.training import cli
@@ -62,6 +63,8 @@ def test_resume_continues_exactly(dataset_dir, tmp_path):
     for (name, a), (_, b) in zip(straight.model.state_dict().items(),
                                  resumed.model.state_dict().items()):
         assert torch.equal(a, b), name
+    for name, a in straight.ema.shadow.items():                  # the weight EMA resumes too
+        assert torch.equal(a, resumed.ema.shadow[name]), name
     sa, sb = straight.optimizer.state_dict()["state"], resumed.optimizer.state_dict()["state"]
     assert all(torch.equal(sa[k]["exp_avg_sq"], sb[k]["exp_avg_sq"]) for k in sa)
     meta = json.loads((latest_checkpoint(tmp_path / "b") / STATE_JSON).read_text())
@@ -107,6 +110,34 @@ def test_init_from_starts_stage_two_with_fresh_optimizer_and_schedule(dataset_di
         Trainer(other, task, tmp_path / "other", init_from=stage1, **quiet)
     with pytest.raises(ValueError, match="norm_stats"):
         Trainer(recipe(), task, tmp_path / "other", init_from=stage1, norm_stats="mean", **quiet)
+
+
+def test_run_outputs_ema_tensorboard_loss_curve_and_progress(dataset_dir, tmp_path, capsys):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+    trainer = Trainer(recipe(steps=3), dataset_dir, tmp_path, progress=True, log=lambda _: None)
+    initial = {k: v.clone() for k, v in trainer.ema.shadow.items()}
+    trainer.run()
+    bar = capsys.readouterr().err
+    assert "3/3" in bar and "<00:00" in bar                  # tqdm's count and remaining time
+    last = latest_checkpoint(tmp_path)
+    ema, raw = load_checkpoint(last), load_checkpoint(last, use_ema=False)
+    assert ema.ema and not raw.ema
+    d = trainer.config.optimizer.ema_decay
+    for name, p in trainer.model.named_parameters():
+        assert torch.equal(raw.model.state_dict()[name], p.detach()), name
+        assert torch.equal(ema.model.state_dict()[name], trainer.ema.shadow[name]), name
+    moved = [n for n, p in trainer.model.named_parameters() if not torch.equal(p, initial[n])]
+    assert moved and all(not torch.equal(trainer.ema.shadow[n], initial[n]) for n in moved)
+    name = moved[0]                                           # EMA lies between start and now
+    gap_ema = (trainer.ema.shadow[name] - initial[name]).norm()
+    gap_raw = (trainer.model.state_dict()[name] - initial[name]).norm()
+    assert 0 < gap_ema < (1 - d ** 3) * gap_raw * 1.5
+    events = EventAccumulator(str(tmp_path / "tensorboard"))
+    events.Reload()
+    assert {"loss", "flow", "future_tactile", "grad/backbone/future_tactile_to_flow"} <= \
+        set(events.Tags()["scalars"])
+    assert [e.step for e in events.Scalars("loss")] == [1, 2, 3]
+    assert (tmp_path / "loss_curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_bf16_autocast_step_and_keep_last(dataset_dir, tmp_path):

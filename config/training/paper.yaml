@@ -12,12 +12,14 @@ data:
   batch_size: 256
   num_workers: 8
   normalization: quantile
+  augment: true                  # openpi camera augmentation (training/augment.py), seeded per step
 optimizer:
   lr: 2.5e-5
   betas: [0.9, 0.95]
   eps: 1.0e-8
   weight_decay: 1.0e-10
   grad_clip_norm: 1.0
+  ema_decay: 0.99                # weight EMA saved in checkpoints, used for inference (openpi)
 schedule:
   warmup_steps: 1000
   warmup_start_factor: 0.0

@@ -11,12 +11,14 @@ data:
   batch_size: 8
   num_workers: 0                 # on 2 cores a worker process only competes with training
   normalization: quantile
+  augment: true                  # openpi camera augmentation (training/augment.py), seeded per step
 optimizer:
   lr: 1.0e-3
   betas: [0.9, 0.95]
   eps: 1.0e-8
   weight_decay: 1.0e-4
   grad_clip_norm: 1.0
+  ema_decay: 0.99                # weight EMA saved in checkpoints, used for inference (openpi)
 schedule:
   warmup_steps: 50
   warmup_start_factor: 0.0

@@ -4,6 +4,8 @@
 
     <dir>/config.yaml        the full ModelConfig (presets + ablation resolved)
     <dir>/model.safetensors  every parameter, in the dtype it was saved in
+    <dir>/ema.safetensors    optional: the same tensors from the training run's weight EMA;
+                             loading uses them when present (``use_ema=False``: the raw weights)
     <dir>/norm_stats.json    state / action normalization statistics
     <dir>/tokenizer.json     tokenizer kind (+ tokenizer.model for SentencePiece)
 
@@ -29,6 +31,7 @@ from .vtla import VTLAModel
 
 CONFIG_YAML = "config.yaml"
 WEIGHTS = "model.safetensors"
+EMA_WEIGHTS = "ema.safetensors"
 FORMAT = "star-vtla"
 FORMAT_VERSION = "1"
 
@@ -40,19 +43,23 @@ class Checkpoint:
     model: VTLAModel
     norm_stats: NormStats
     tokenizer: Tokenizer
+    ema: bool = False          # the model holds the EMA weights
 
 
 def save_checkpoint(directory: str | Path, model: VTLAModel, norm_stats: NormStats,
-                    tokenizer: Tokenizer) -> Path:
-    """Write a checkpoint directory (created if needed; existing files are replaced)."""
+                    tokenizer: Tokenizer, ema_state: dict[str, torch.Tensor] | None = None
+                    ) -> Path:
+    """Write a checkpoint directory (created if needed; existing files are replaced);
+    ``ema_state`` (the model's state dict with averaged weights) goes to ema.safetensors."""
     check_tokenizer(tokenizer, model.cfg)
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     (directory / CONFIG_YAML).write_text(yaml.safe_dump(model.cfg.to_dict(), sort_keys=False),
                                          encoding="utf-8")
-    tensors = {k: v.detach().to("cpu").contiguous() for k, v in model.state_dict().items()}
-    save_file(tensors, str(directory / WEIGHTS),
-              metadata={"format": FORMAT, "format_version": FORMAT_VERSION})
+    meta = {"format": FORMAT, "format_version": FORMAT_VERSION}
+    save_file(_cpu(model.state_dict()), str(directory / WEIGHTS), metadata=meta)
+    if ema_state is not None:
+        save_file(_cpu(ema_state), str(directory / EMA_WEIGHTS), metadata=meta)
     norm_stats.save(directory)
     tokenizer.save(directory)
     return directory
@@ -73,9 +80,10 @@ def read_tensors(path: str | Path) -> dict[str, torch.Tensor]:
 
 
 def load_checkpoint(directory: str | Path, *, expected_config: ModelConfig | None = None,
-                    device: torch.device | str = "cpu", dtype: torch.dtype | None = None
-                    ) -> Checkpoint:
-    """Load a checkpoint directory; ``dtype`` None keeps the saved dtype."""
+                    device: torch.device | str = "cpu", dtype: torch.dtype | None = None,
+                    use_ema: bool = True) -> Checkpoint:
+    """Load a checkpoint directory; ``dtype`` None keeps the saved dtype. The EMA weights are
+    loaded instead of the raw ones when the checkpoint has them and ``use_ema``."""
     directory = Path(directory)
     if not (directory / WEIGHTS).is_file():
         raise FileNotFoundError(f"not a checkpoint directory (no {WEIGHTS}): {directory}")
@@ -84,7 +92,8 @@ def load_checkpoint(directory: str | Path, *, expected_config: ModelConfig | Non
         diff = config_diff(expected_config, cfg)
         if diff:
             raise CheckpointMismatchError(f"checkpoint {directory}", config=diff)
-    state = read_tensors(directory / WEIGHTS)
+    ema = use_ema and (directory / EMA_WEIGHTS).is_file()
+    state = read_tensors(directory / (EMA_WEIGHTS if ema else WEIGHTS))
     with torch.device("meta"):
         model = VTLAModel(cfg)
     require_matching_state(f"checkpoint {directory}", model.state_dict(), state)
@@ -94,7 +103,17 @@ def load_checkpoint(directory: str | Path, *, expected_config: ModelConfig | Non
     model = model.to(device=device, dtype=dtype or saved_dtype).eval()
     tokenizer = load_tokenizer(directory)
     check_tokenizer(tokenizer, cfg)
-    return Checkpoint(model, NormStats.load(directory), tokenizer)
+    return Checkpoint(model, NormStats.load(directory), tokenizer, ema)
+
+
+def load_ema_state(directory: str | Path) -> dict[str, torch.Tensor] | None:
+    """A checkpoint's EMA state dict, or None when it has none."""
+    path = Path(directory) / EMA_WEIGHTS
+    return read_tensors(path) if path.is_file() else None
+
+
+def _cpu(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    return {k: v.detach().to("cpu").contiguous() for k, v in state.items()}
 
 
 def check_tokenizer(tokenizer: Tokenizer, cfg: ModelConfig) -> None:

@@ -3,7 +3,8 @@
 ::
 
     <run>/checkpoints/<step, 8 digits>/   a model checkpoint (model.checkpoint: config.yaml,
-                                          model.safetensors, norm_stats.json, tokenizer) plus
+                                          model.safetensors, norm_stats.json, tokenizer, the
+                                          weight EMA's ema.safetensors) plus
         train_state.safetensors           the optimizer's tensors (AdamW moments and step counts)
         train_state.json                  step, optimizer param groups, the training recipe, data
     <run>/checkpoints/last -> <step>      the newest complete checkpoint (symlink)
@@ -72,13 +73,15 @@ def restore_optimizer(optimizer: torch.optim.Optimizer, tensors: dict[str, torch
 def save_training_checkpoint(run_dir: str | Path, step: int, model: VTLAModel,
                              norm_stats: NormStats, tokenizer: Tokenizer,
                              optimizer: torch.optim.Optimizer, info: dict[str, Any],
-                             keep_last: int = 0) -> Path:
-    """Write checkpoint ``step`` (model + optimizer + ``info``), point ``last`` at it, and keep
-    only the newest ``keep_last`` step directories (0: keep all)."""
+                             keep_last: int = 0,
+                             ema_state: dict[str, torch.Tensor] | None = None) -> Path:
+    """Write checkpoint ``step`` (model + optimizer + ``info``, the weight EMA's state dict
+    when given), point ``last`` at it, and keep only the newest ``keep_last`` step directories
+    (0: keep all)."""
     final = checkpoint_dir(run_dir, step)
     partial = final.with_name(final.name + ".partial")
     shutil.rmtree(partial, ignore_errors=True)
-    save_checkpoint(partial, model, norm_stats, tokenizer)
+    save_checkpoint(partial, model, norm_stats, tokenizer, ema_state)
     tensors, meta = optimizer_tensors(optimizer)
     save_file(tensors, str(partial / STATE_TENSORS))
     (partial / STATE_JSON).write_text(json.dumps({"step": step, **meta, **info}, indent=1) + "\n",

@@ -49,6 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--norm-stats", choices=NORM_STATS_CHOICES, default="dataset",
                         help="with --init-from: recompute the statistics on --dataset (default, "
                              "openpi's practice) or keep the checkpoint's")
+    parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True,
+                        help="a progress bar with the ETA on stderr (default: on)")
     parser.add_argument("--overwrite", action="store_true",
                         help="replace the checkpoints and metrics of an earlier run in --output")
     return parser
@@ -78,7 +80,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         device=args.device)
     prepare_run_dir(Path(args.output), resume=args.resume, overwrite=args.overwrite)
     trainer = Trainer(config, args.dataset, args.output, resume=args.resume,
-                      init_from=args.init_from, norm_stats=args.norm_stats)
+                      init_from=args.init_from, norm_stats=args.norm_stats,
+                      progress=args.progress)
     result = trainer.run(time_budget_s=args.time_budget)
     last = result.history[-1] if result.history else {}
     print(f"[train] done at step {result.steps}: loss {last.get('loss', float('nan')):.4g}; "

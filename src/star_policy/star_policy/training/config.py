@@ -36,6 +36,7 @@ class DataSection:
     batch_size: int = 8
     num_workers: int = 0          # DataLoader worker processes (0: load in the training process)
     normalization: str = "quantile"   # or mean_std (model.normalization)
+    augment: bool = True          # openpi's camera augmentation (training/augment.py), seeded
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,7 @@ class OptimizerSection:
     eps: float = 1e-8
     weight_decay: float = 1e-10
     grad_clip_norm: float = 1.0   # 0 disables clipping
+    ema_decay: float | None = 0.99   # weight EMA kept and used for inference (openpi's 0.99); null: none
 
 
 @dataclass(frozen=True)
@@ -93,6 +95,8 @@ class TrainConfig:
             problems.append("optimizer.lr must be > 0 and schedule.final_lr >= 0")
         if len(self.optimizer.betas) != 2 or not all(0 <= b < 1 for b in self.optimizer.betas):
             problems.append("optimizer.betas must be two numbers in [0, 1)")
+        if self.optimizer.ema_decay is not None and not 0 < self.optimizer.ema_decay < 1:
+            problems.append("optimizer.ema_decay must lie in (0, 1) or be null")
         if self.optimizer.grad_clip_norm < 0:
             problems.append("optimizer.grad_clip_norm must be >= 0")
         if self.schedule.warmup_steps < 0 or self.schedule.decay_steps < 0:

@@ -1,17 +1,22 @@
 """The training loop: AdamW, linear warmup + cosine decay, global-norm gradient clipping,
-optional bf16 autocast, seeded and exactly resumable.
+optional bf16 autocast, openpi's camera augmentation, a weight EMA, seeded and exactly resumable.
 
 Determinism: the model is initialised from ``run.seed``; step s trains on the batch
 ``StepBatchSampler`` assigns to s, with flow noise and times drawn from a generator seeded with
-(seed, s). Nothing depends on how many steps ran before in this process, so a run resumed from
+(seed, s), and its images augmented from (seed, s) too. Nothing depends on how many steps ran before in this process, so a run resumed from
 its checkpoint at step k continues exactly as the uninterrupted run would (tested).
 
 Two stages (paper appendix): stage 1 trains on the multi-task data; stage 2 post-trains on one
-task's demonstrations from a stage-1 checkpoint (``init_from``): its weights, with a fresh optimizer and schedule from step 0, and normalization
+task's demonstrations from a stage-1 checkpoint (``init_from``): its weights (the EMA's when the
+checkpoint has them, as inference uses), with a fresh optimizer and schedule from step 0, and normalization
 statistics recomputed on the new dataset (``norm_stats="dataset"``, what openpi, whose
 pipeline the paper trains with, does for every training set) or kept from the checkpoint
 (``"checkpoint"``). ``resume`` continues a run's own last checkpoint instead; with both, a run
 that already has a checkpoint resumes it and one without starts from ``init_from``.
+
+What a run writes besides checkpoints: ``metrics.jsonl`` and TensorBoard event files
+(``tensorboard/``) every ``run.log_every`` steps, ``loss_curve.png`` at the end (plots.py), and
+with ``progress`` a progress bar with the ETA on stderr.
 """
 from __future__ import annotations
 
@@ -25,26 +30,31 @@ from pathlib import Path
 import numpy as np
 import torch
 import yaml
+from tqdm import tqdm
 
 from star_teleop.dataset.reader import dataset_tasks
 
-from ..model.checkpoint import load_checkpoint
+from ..model.checkpoint import load_checkpoint, load_ema_state
 from ..model.config import config_diff
 from ..model.errors import CheckpointMismatchError
 from ..model.flow import sample_time
 from ..model.normalization import NormStats
 from ..model.tokenizer import make_tokenizer
 from ..model.vtla import VTLAModel
+from .augment import ImageAugmenter
 from .checkpoints import latest_checkpoint, load_training_state, save_training_checkpoint
 from .config import OptimizerSection, ScheduleSection, TrainConfig
 from .data import ChunkDataset, StepBatchSampler, TrainingBatch, collate, dataset_norm_stats
+from .ema import WeightEMA
 from .grad_share import LossGradients
+from .plots import LOSS_CURVE_FILE, plot_loss_curves
 
 NORM_STATS_CHOICES = ("dataset", "checkpoint")
 # Keys that only say how a fresh model is initialised; a stage-1 checkpoint may differ in them.
 INIT_ONLY_KEYS = ("recipe.vtp_init", "tactile.vtp_checkpoint")
 METRICS_FILE = "metrics.jsonl"
 CONFIG_FILE = "train_config.yaml"
+TENSORBOARD_DIR = "tensorboard"
 
 
 def learning_rate(step: int, opt: OptimizerSection, sched: ScheduleSection, steps: int) -> float:
@@ -56,6 +66,12 @@ def learning_rate(step: int, opt: OptimizerSection, sched: ScheduleSection, step
     decay = max((sched.decay_steps or steps) - warmup, 1)
     progress = min((step - warmup) / decay, 1.0)
     return sched.final_lr + (opt.lr - sched.final_lr) * 0.5 * (1.0 + math.cos(math.pi * progress))
+
+
+def step_generator(seed: int, step: int, stream: int) -> torch.Generator:
+    """A CPU generator seeded from (seed, step, stream) alone (stream 1: image augmentation)."""
+    state = np.random.SeedSequence([seed, step, stream]).generate_state(1)[0]
+    return torch.Generator().manual_seed(int(state))
 
 
 def step_noise(model: VTLAModel, batch: int, seed: int, step: int
@@ -81,10 +97,12 @@ class Trainer:
 
     def __init__(self, config: TrainConfig, dataset_dir: str | Path, run_dir: str | Path, *,
                  resume: bool = False, init_from: str | Path | None = None,
-                 norm_stats: str = "dataset", log: Callable[[str], None] = print):
+                 norm_stats: str = "dataset", progress: bool = False,
+                 log: Callable[[str], None] = print):
         if norm_stats not in NORM_STATS_CHOICES:
             raise ValueError(f"norm_stats must be one of {NORM_STATS_CHOICES}, got {norm_stats!r}")
         self.config, self.run_dir, self.log = config, Path(run_dir), log
+        self.progress = progress
         self.init_from = None if init_from is None else Path(init_from)
         self.dataset_dir = Path(dataset_dir)
         run = config.run
@@ -102,9 +120,13 @@ class Trainer:
         self.optimizer = torch.optim.AdamW(self.model.parameters(), lr=o.lr, betas=o.betas,
                                            eps=o.eps, weight_decay=o.weight_decay)
         self.gradients = LossGradients(self.model, model_cfg.recipe.future_tactile_weight)
+        self.augmenter = ImageAugmenter(model_cfg.vision.cameras) if config.data.augment else None
+        self.ema: WeightEMA | None = None
         resumed = resume and self._resume(model_cfg)
         if self.init_from is not None and not resumed:
             self._initialize_from(model_cfg, keep_stats=norm_stats == "checkpoint")
+        if o.ema_decay is not None and self.ema is None:
+            self.ema = WeightEMA(self.model, o.ema_decay)          # starts at the initial weights
         self.dataset = ChunkDataset(self.dataset_dir, model_cfg, self.tokenizer, self.norm_stats)
 
     def _initialize_from(self, model_cfg, keep_stats: bool) -> None:
@@ -117,7 +139,8 @@ class Trainer:
         self.model.load_state_dict(ckpt.model.state_dict())
         if keep_stats:
             self.norm_stats = ckpt.norm_stats
-        self.log(f"[train] initialised from {self.init_from} (normalization statistics of the "
+        self.log(f"[train] initialised from {self.init_from} ({'EMA' if ckpt.ema else 'raw'} "
+                 f"weights, normalization statistics of the "
                  f"{'checkpoint' if keep_stats else 'dataset'}); fresh optimizer, step 0")
 
     def _resume(self, model_cfg) -> bool:
@@ -125,8 +148,16 @@ class Trainer:
         if latest is None:
             self.log(f"[train] no checkpoint in {self.run_dir} to resume from: starting at step 0")
             return False
-        ckpt = load_checkpoint(latest, expected_config=model_cfg, device=self.config.run.device)
+        ckpt = load_checkpoint(latest, expected_config=model_cfg, device=self.config.run.device,
+                               use_ema=False)
         self.model.load_state_dict(ckpt.model.state_dict())
+        ema_state, decay = load_ema_state(latest), self.config.optimizer.ema_decay
+        if decay is not None:
+            self.ema = WeightEMA(self.model, decay)
+            if ema_state is None:
+                self.log("[train] the checkpoint has no weight EMA; it restarts from its weights")
+            else:
+                self.ema.load(ema_state)
         if not _same_stats(ckpt.norm_stats, self.norm_stats):
             self.log("[train] the dataset's normalization statistics changed since the "
                      "checkpoint; keeping the checkpoint's")
@@ -153,10 +184,12 @@ class Trainer:
         for group in self.optimizer.param_groups:
             group["lr"] = lr
         noise, tau = step_noise(model, batch.batch_size, c.run.seed, step)
+        obs = batch.observation.to(model.device)
+        if self.augmenter is not None:
+            obs.images = self.augmenter(obs.images, step_generator(c.run.seed, step, 1))
         with torch.autocast(device_type=model.device.type, dtype=torch.bfloat16,
                             enabled=c.run.bf16):
-            losses = model.compute_loss(batch.observation.to(model.device),
-                                        batch.actions.to(model.device),
+            losses = model.compute_loss(obs, batch.actions.to(model.device),
                                         batch.future_forces.to(model.device), noise=noise, tau=tau,
                                         action_valid=batch.action_valid.to(model.device))
         self.optimizer.zero_grad(set_to_none=True)
@@ -167,6 +200,8 @@ class Trainer:
             raise FloatingPointError(f"step {step}: gradient norm is {float(norm)}; "
                                      f"losses {({k: float(v) for k, v in losses.items()})}")
         self.optimizer.step()
+        if self.ema is not None:
+            self.ema.update(model)
         return {"lr": lr, "grad_norm": float(norm),
                 **{k: float(v.detach()) for k, v in losses.items()}, **shares}
 
@@ -190,7 +225,10 @@ class Trainer:
         checkpoint = latest_checkpoint(self.run_dir)
         data_time = 0.0
         tic = wait = time.perf_counter()
-        with open(self.run_dir / METRICS_FILE, "a", encoding="utf-8") as metrics:
+        board = _tensorboard(self.run_dir / TENSORBOARD_DIR)
+        bar = tqdm(total=steps, initial=self.start_step, desc=f"[train] {c.name}", unit="step",
+                   disable=not self.progress, dynamic_ncols=True)
+        with open(self.run_dir / METRICS_FILE, "a", encoding="utf-8") as metrics, board, bar:
             for step, batch in enumerate(self._loader(steps), start=self.start_step):
                 data_time += time.perf_counter() - wait
                 done = step + 1
@@ -207,8 +245,15 @@ class Trainer:
                     history.append(record)
                     metrics.write(json.dumps(record) + "\n")
                     metrics.flush()
-                    self.log("[train] " + " ".join(f"{k} {v:.4g}" for k, v in record.items()))
+                    for key, value in record.items():
+                        if key != "step":
+                            board.add_scalar(key, value, done)
+                    board.flush()
+                    bar.set_postfix(loss=f"{record['loss']:.4g}", refresh=False)
+                    text = "[train] " + " ".join(f"{k} {v:.4g}" for k, v in record.items())
+                    bar.write(text) if self.progress else self.log(text)
                     window, data_time, tic = [], 0.0, time.perf_counter()
+                bar.update(1)
                 if done % c.run.save_every == 0 or done == steps:
                     checkpoint = self.save(done)
                 if out_of_time:
@@ -218,6 +263,8 @@ class Trainer:
         final = max(steps, self.start_step)
         if checkpoint is None:
             checkpoint = self.save(final)
+        if plot_loss_curves(self.run_dir / METRICS_FILE, self.run_dir / LOSS_CURVE_FILE):
+            self.log(f"[train] loss curves {self.run_dir / LOSS_CURVE_FILE}")
         return TrainResult(final, checkpoint, history)
 
     def save(self, step: int) -> Path:
@@ -226,9 +273,16 @@ class Trainer:
                 "init_from": None if self.init_from is None else str(self.init_from)}
         path = save_training_checkpoint(self.run_dir, step, self.model, self.norm_stats,
                                         self.tokenizer, self.optimizer, info,
-                                        self.config.run.keep_last)
+                                        self.config.run.keep_last,
+                                        None if self.ema is None else self.ema.state_dict(self.model))
         self.log(f"[train] checkpoint {path}")
         return path
+
+
+def _tensorboard(directory: Path):
+    """A TensorBoard event writer (torch's SummaryWriter; needs the ``tensorboard`` package)."""
+    from torch.utils.tensorboard import SummaryWriter     # imports tensorboard: only when training
+    return SummaryWriter(str(directory))
 
 
 def _window_means(window: list[dict[str, float]]) -> dict[str, float]:
