@@ -1,5 +1,10 @@
 """The replay node: glove, tracker and paddle streams from an MCAP file at their recorded pace,
 and a generated session; both over real DDS."""
+import subprocess
+import sys
+import time
+from pathlib import Path
+
 import numpy as np
 import pytest
 from mcap.writer import Writer
@@ -10,8 +15,9 @@ from sensor_msgs.msg import Joy
 from star_msgs_py.contract import topic
 from star_msgs_py.joint_codec import decode_joint_state, encode_joint_state
 from star_msgs_py.pose_codec import encode_pose
-from star_msgs_py.qos import subscriber_qos
+from star_msgs_py.qos import qos_for, subscriber_qos
 from star_msgs_py.stamps import stamp_to_ns
+from star_teleop.glove_node import GloveTeleopNode
 from star_teleop.replay_node import STREAMS, ReplayNode
 
 GLOVE_NAMES = [f"right_glove_j{i}" for i in range(3)]
@@ -85,3 +91,51 @@ def test_generated_session_drives_every_stream(ros):
 def test_replay_needs_exactly_one_source(ros):
     with pytest.raises(ValueError, match="exactly one"):
         ReplayNode(context=ros.context)
+
+
+def run_replay(*parameters: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    """star-replay as a user runs it, in its own process; it must end by itself."""
+    args = [a for p in parameters for a in ("-p", p)]
+    return subprocess.run([str(Path(sys.executable).parent / "star-replay"), "--ros-args", *args],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_star_replay_exits_once_the_replay_finished():
+    result = run_replay("motion:=session", "duration_s:=0.5", "delay_s:=0.0",
+                        "wait_for_subscribers_s:=0.0")
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "replay finished" in result.stderr
+
+
+def test_star_replay_of_a_broken_file_exits_with_status_1(tmp_path):
+    broken = tmp_path / "broken.mcap"
+    broken.write_bytes(b"not an mcap file")
+    result = run_replay(f"mcap_path:={broken}", "delay_s:=0.0", "wait_for_subscribers_s:=0.0")
+    assert result.returncode == 1, result.stderr[-2000:]
+    assert "replay failed" in result.stderr
+
+
+def test_replays_engage_the_glove_node_explicitly(ros):
+    """Two replays one after the other both leave teleoperation engaged (a toggled engage
+    press in each used to disengage it on the second); the paddle still toggles it."""
+    glove = ros.add(GloveTeleopNode(context=ros.context))
+    subscribe_all(ros)
+    assert not glove.engaged
+    for _ in range(2):
+        replay = ros.add(ReplayNode(context=ros.context, parameter_overrides=[
+            Parameter("motion", value="session"), Parameter("duration_s", value=0.8),
+            Parameter("delay_s", value=0.0)]))
+        assert replay.finished.wait(30)
+        assert replay.published["paddle"] > 0
+        ros.wait_until(lambda: glove.engaged, 10, "engaged by the replay")
+        assert glove.get_parameter("engaged").value is True
+    paddle = ros.publisher(topic("paddle").name, Joy, qos_for(topic("paddle")))
+    ros.wait_for_subscribers(paddle)
+    engage = glove.config.paddle.buttons["engage"]
+    for state in (0, 1, 0):                               # the operator's press toggles
+        buttons = [0] * 5
+        buttons[engage] = state
+        paddle.publish(Joy(buttons=buttons))
+        time.sleep(0.1)
+    ros.wait_until(lambda: not glove.engaged, 10, "disengaged by the paddle")
+    ros.wait_until(lambda: glove.get_parameter("engaged").value is False, 10, "parameter follows")

@@ -197,8 +197,8 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
               argv: Sequence[str] | None = None) -> int:
     """Run a console-script node: ``--help`` prints usage; ROS arguments follow ``--ros-args``.
 
-    ``make_nodes`` is called after ``rclpy.init`` and returns the nodes to spin until Ctrl-C,
-    in one single-threaded executor (see :class:`SpinThread` for why not a multi-threaded
+    ``make_nodes`` is called after ``rclpy.init`` and returns the nodes to spin until Ctrl-C
+    (or until a node sets its ``exit_requested`` event), in one single-threaded executor (see :class:`SpinThread` for why not a multi-threaded
     one); the GIL switch interval is shortened for the nodes' own worker threads. Malformed ROS
     arguments, and a user error raised while the nodes are built (a missing parameter, a bad
     value, a missing file: see :mod:`star_msgs_py.cli`), end as one line and exit status 2;
@@ -235,7 +235,8 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
             return report_user_error(prog, exc)
         for node in nodes:
             executor.add_node(node)
-        executor.spin()
+        while rclpy.ok() and not any(_exit_requested(node) for node in nodes):
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -244,7 +245,14 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-    return 0
+    return max([int(getattr(node, "exit_code", 0)) for node in nodes], default=0)
+
+
+def _exit_requested(node) -> bool:
+    """A node that is done (star-replay after its replay) sets its ``exit_requested`` event;
+    node_main then ends with the largest ``exit_code`` of its nodes."""
+    event = getattr(node, "exit_requested", None)
+    return event is not None and event.is_set()
 
 
 def not_implemented_main(prog: str, description: str, missing: str,

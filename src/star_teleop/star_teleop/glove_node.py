@@ -21,7 +21,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import Joy, JointState
 
 from star_msgs_py.clock_jumps import ClockJump, watch_clock_jumps
@@ -128,6 +130,10 @@ class GloveTeleopNode(Node):
             raise ValueError(f"parameter sides must be a non-empty subset of {SIDES}, got {sides}")
         self.paddle = Paddle(self.config.paddle)
         self._paddle_lock = threading.Lock()
+        # Explicit engagement (star-replay, star-ops, `ros2 param set`): true engages, false
+        # disengages, whatever the state; the paddle's engage button toggles and updates it.
+        self.paddle.set_engaged(self.declare_parameter("engaged", False).value)
+        self.add_on_set_parameters_callback(self._on_parameters)
         self.sides = {s: _Side(self, s, self.config) for s in sides}
         inputs = MutuallyExclusiveCallbackGroup()
         for side, state in self.sides.items():
@@ -221,6 +227,20 @@ class GloveTeleopNode(Node):
                 self._call_recorder(event)
             else:
                 self.get_logger().info(f"paddle: {event}")
+            if event in ("engage", "disengage"):      # the parameter tells the state
+                self.set_parameters([Parameter("engaged", value=event == "engage")])
+
+    def _on_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        for param in params:
+            if param.name != "engaged":
+                continue
+            if param.type_ != Parameter.Type.BOOL:
+                return SetParametersResult(successful=False, reason="engaged must be a bool")
+            with self._paddle_lock:
+                event = self.paddle.set_engaged(param.value)
+            if event is not None:
+                self.get_logger().info(f"parameter engaged: {event}")
+        return SetParametersResult(successful=True)
 
     def _call_recorder(self, action: str) -> None:
         client = self.episode_clients[action]

@@ -1,7 +1,8 @@
 """Paddle logic: sensor_msgs/Joy buttons -> teleoperation state and episode actions.
 
 Buttons act on their press (rising edge); the first message only records the buttons' state,
-so a button held while the node starts does nothing. ``engage`` toggles teleoperation,
+so a button held while the node starts does nothing. ``engage`` toggles teleoperation (a
+program sets it explicitly instead: :meth:`Paddle.set_engaged`, the glove node's ``engaged``),
 ``clutch`` held suspends the arms (reposition the trackers, then release), and the episode
 buttons ask the recorder to start, stop or discard an episode.
 """
@@ -47,6 +48,14 @@ class Paddle:
     def arms_active(self) -> bool:
         """The arms follow the trackers: engaged and the clutch not held."""
         return self.engaged and not self.clutched
+
+    def set_engaged(self, engaged: bool) -> str | None:
+        """Engage or disengage explicitly (not a toggle): the event (``"engage"`` or
+        ``"disengage"``), or None when the state already was ``engaged``."""
+        if bool(engaged) == self.engaged:
+            return None
+        self.engaged = bool(engaged)
+        return "engage" if self.engaged else "disengage"
 
     def update(self, buttons: Sequence[int]) -> list[str]:
         """Feed one Joy ``buttons`` array; returns the actions pressed now, in ACTIONS order.

@@ -6,6 +6,13 @@ their recorded pace, or generated (``motion:=session``): both hands cycling thro
 motions of :mod:`star_teleop.motions` with moving wrist trackers and one engage press.
 Header stamps are rewritten to the publish time unless ``restamp:=false``; playback starts
 after ``delay_s`` (default 1 s) so subscribers are discovered first.
+
+Engagement is explicit (``engage``, default true): before playing, the replay sets the glove
+node's ``engaged`` parameter to true (node ``glove_node``) and publishes the paddle stream with
+its engage button released, so engage presses in the recording or the generated session never
+toggle teleoperation (a second replay used to disengage it). ``engage:=false`` plays the paddle
+as recorded and leaves the glove node alone. The node exits once the replay finished (status
+1 if it failed), unless ``loop:=true``.
 """
 from __future__ import annotations
 
@@ -13,14 +20,17 @@ import threading
 import time
 from collections.abc import Iterator
 
+from rcl_interfaces.srv import SetParameters
+from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Joy
 
 from star_msgs_py.contract import SIDES, message_class
 from star_msgs_py.joint_codec import encode_joint_state
 from star_msgs_py.pose_codec import encode_pose
-from star_msgs_py.runtime import contract_publisher, node_main
+from star_msgs_py.runtime import call_service, contract_publisher, node_main
 
 from .glove.model import GloveKinematics
 from .motions import teleop_session
@@ -86,6 +96,8 @@ class ReplayNode(Node):
         duration = float(self.declare_parameter("duration_s", 12.0).value)
         rate = float(self.declare_parameter("rate_hz", 60.0).value)
         config_file = self.declare_parameter("config_file", "").value or None
+        self.engage = bool(self.declare_parameter("engage", True).value)
+        self.glove_node = self.declare_parameter("glove_node", "star_glove_teleop").value
         if bool(mcap_path) == bool(motion):
             self._refuse("set exactly one of the parameters mcap_path or motion (:=session)")
         if motion and motion != "session":
@@ -98,8 +110,11 @@ class ReplayNode(Node):
             self._source = lambda: mcap_samples(mcap_path, topics)
         else:
             self._source = lambda: generated_samples(duration, rate, config_file)
+        self._engage_button = load_teleop_config(config_file).paddle.buttons["engage"]
         self.published = {key: 0 for key in STREAMS}
         self.finished = threading.Event()
+        self.exit_requested = threading.Event()    # node_main ends the process when set
+        self.exit_code = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._play, daemon=True, name="star-replay")
         self._thread.start()
@@ -112,6 +127,8 @@ class ReplayNode(Node):
         try:
             if self._stop.wait(self.delay_s) or not self._await_subscribers():
                 return
+            if self.engage:
+                self._engage_glove()
             while not self._stop.is_set():
                 start = time.monotonic()
                 for t, key, msg in self._source():
@@ -120,15 +137,49 @@ class ReplayNode(Node):
                         return
                     if self.restamp and hasattr(msg, "header"):
                         msg.header.stamp = self.get_clock().now().to_msg()
+                    if self.engage and key == "paddle":
+                        msg = self._released_engage(msg)
                     self.publishers_by_stream[key].publish(msg)
                     self.published[key] += 1
                 if not self.loop:
                     break
+            for pub in self.publishers_by_stream.values():   # delivered before the exit
+                pub.wait_for_all_acked(Duration(seconds=1.0))
             self.get_logger().info(f"replay finished: {self.published}")
         except Exception as exc:   # a broken file must end the replay loudly, not silently
             self.get_logger().error(f"replay failed: {type(exc).__name__}: {exc}")
+            self.exit_code = 1
         finally:
             self.finished.set()
+            if not self._stop.is_set():
+                self.exit_requested.set()
+
+    def _released_engage(self, msg: Joy) -> Joy:
+        """The paddle message with its engage button released (engagement is explicit)."""
+        if len(msg.buttons) <= self._engage_button or not msg.buttons[self._engage_button]:
+            return msg
+        buttons = list(msg.buttons)
+        buttons[self._engage_button] = 0
+        return Joy(header=msg.header, axes=msg.axes, buttons=buttons)
+
+    def _engage_glove(self) -> None:
+        """Set the glove node's ``engaged`` parameter to true; warn if it does not answer."""
+        name = self.glove_node if self.glove_node.startswith("/") else f"/{self.glove_node}"
+        request = SetParameters.Request(parameters=[
+            Parameter("engaged", value=True).to_parameter_msg()])
+        try:
+            # By now the glove node's subscriptions matched, if it runs: it is discovered.
+            response = call_service(self, SetParameters, f"{name}/set_parameters", request,
+                                    timeout_s=2.0)
+        except TimeoutError as exc:
+            self.get_logger().warning(f"engage: no glove node {name} answered ({exc}); "
+                                      f"replaying without engaging it")
+            return
+        result = response.results[0]
+        if result.successful:
+            self.get_logger().info(f"engage: {name} engaged")
+        else:
+            self.get_logger().warning(f"engage: {name} refused: {result.reason}")
 
     def _await_subscribers(self) -> bool:
         """Wait until every stream's publisher is matched (or the wait runs out); False if stopped."""
