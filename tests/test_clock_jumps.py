@@ -151,8 +151,11 @@ def sim_clock(ros):
 
 def test_the_recorder_ends_an_episode_whose_clock_jumps_back(ros, tmp_path, sim_clock):
     clock = sim_clock(100.0)
+    # The traffic is stamped in wall time, the recorder runs on sim time: the mix its clock
+    # check refuses at a start (test_recorder_clocks); switched off, as this is about jumps.
     node = ros.add(RecorderNode(context=ros.context, parameter_overrides=[
-        *recorder_parameters(tmp_path), Parameter("use_sim_time", value=True)]))
+        *recorder_parameters(tmp_path), Parameter("use_sim_time", value=True),
+        Parameter("max_clock_offset_s", value=0.0)]))
     ros.wait_until(lambda: node.get_clock().now().nanoseconds > 100e9, 20.0, "sim time")
     traffic = TrafficPublisher(ros, ["joint_states", "left_arm/ee_command"])
     traffic.wait_for_recorder()

@@ -193,8 +193,16 @@ class SpinThread:
         self.stop()
 
 
+SIM_TIME_ENV = "STAR_USE_SIM_TIME"
+
+
+def sim_time_requested() -> bool:
+    """Whether ``STAR_USE_SIM_TIME`` (1/true/yes) puts every star-* node on sim time."""
+    return os.environ.get(SIM_TIME_ENV, "").strip().lower() in ("1", "true", "yes", "on")
+
+
 def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
-              argv: Sequence[str] | None = None) -> int:
+              argv: Sequence[str] | None = None, *, clock_source: bool = False) -> int:
     """Run a console-script node: ``--help`` prints usage; ROS arguments follow ``--ros-args``.
 
     ``make_nodes`` is called after ``rclpy.init`` and returns the nodes to spin until Ctrl-C
@@ -202,7 +210,9 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
     one); the GIL switch interval is shortened for the nodes' own worker threads. Malformed ROS
     arguments, and a user error raised while the nodes are built (a missing parameter, a bad
     value, a missing file: see :mod:`star_msgs_py.cli`), end as one line and exit status 2;
-    ``STAR_DEBUG=1`` shows their traceback.
+    ``STAR_DEBUG=1`` shows their traceback. ``STAR_USE_SIM_TIME=1`` in the environment sets
+    ``use_sim_time:=true`` on the nodes (a ``-p use_sim_time:=...`` given after it wins), except
+    for the ``clock_source`` (star-sim, which publishes ``/clock``).
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -214,8 +224,12 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
     own_args = argv[:len(argv) - len(ros_args)]
     parser = argparse.ArgumentParser(prog=prog, description=description,
                                      epilog="ROS parameters and remappings go after --ros-args, "
-                                            "e.g. --ros-args -p use_sim_time:=true")
+                                            "e.g. --ros-args -p use_sim_time:=true "
+                                            f"({SIM_TIME_ENV}=1 sets it on every star-* node "
+                                            "but star-sim)")
     parser.parse_args(own_args)
+    if sim_time_requested() and not clock_source:
+        ros_args = ["--ros-args", "-p", "use_sim_time:=true", *ros_args[1:]]
     force_localhost_discovery()
     try:
         rclpy.init(args=["--ros-args", *ros_args[1:]] if ros_args else None)

@@ -255,7 +255,8 @@ class SimNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return node_main("star_sim_bridge sim", DESCRIPTION, lambda: [SimNode()], argv)
+    return node_main("star_sim_bridge sim", DESCRIPTION, lambda: [SimNode()], argv,
+                     clock_source=True)      # it publishes /clock: never on sim time itself
 
 
 if __name__ == "__main__":

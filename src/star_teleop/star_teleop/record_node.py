@@ -7,7 +7,9 @@ subscriptions with message info, the contract's start/stop/discard services (a b
 why), the parameters, and a 1 Hz graph refresh (offered QoS, publisher counts) while recording.
 When the node clock jumps back (``use_sim_time`` and a restarted sim) a running episode ends
 as failed at the last time of the old clock (its log times would otherwise run backwards); one
-log line says so, and the next start begins a fresh episode.
+log line says so, and the next start begins a fresh episode. A start is refused, with the
+one-line fix, while a live stream is stamped on another clock than the node's (sim time next
+to a node on wall time: ``recording.clock_check``; ``max_clock_offset_s``, <= 0 skips it).
 """
 from __future__ import annotations
 
@@ -26,6 +28,7 @@ from star_msgs_py.runtime import node_main, topic_parameter
 from star_msgs_py.services import contract_service
 
 from .recording import rosbag2_format as rb
+from .recording.clock_check import clock_mismatch, header_stamp_ns
 from .recording.episode_metadata import EpisodeInfo
 from .recording.episode_writer import RecordedTopic
 from .recording.message_definitions import message_definition
@@ -63,13 +66,21 @@ class RecorderNode(Node):
         self.settings = base.with_overrides(**overrides)
         self.declare_parameter("task", "")
         self.declare_parameter("operator", "")
+        self.max_clock_offset_s = float(self.declare_parameter("max_clock_offset_s", 300.0).value)
         self._instruction = ""
 
         sub_group = MutuallyExclusiveCallbackGroup()
         self._subscriptions_by_index = []
         topics = []
+        # The newest message of each live stamped stream (None: not stamped or latched), for
+        # the clock check at start: one list store per message, read only at a start.
+        self._newest: list[bytes | None] = []
+        self._stamped: list[bool] = []
         for index, key in enumerate(self.settings.topics):
             spec = topic(key)
+            fields = list(message_class(spec.msg_type).get_fields_and_field_types())
+            self._stamped.append(fields[:1] == ["header"] and spec.qos != "latched")
+            self._newest.append(None)
             qos = subscriber_qos(spec)
             qos = QoSProfile(history=qos.history, depth=self.settings.subscription_depth,
                              reliability=qos.reliability, durability=qos.durability)
@@ -100,8 +111,11 @@ class RecorderNode(Node):
     def _callback(self, index: int):
         use_sim_time = self.get_parameter("use_sim_time").value
         clock = self.get_clock()
+        stamped, newest = self._stamped[index], self._newest
 
         def on_message(data: bytes, info: dict) -> None:
+            if stamped:
+                newest[index] = data
             receive_ns = (clock.now().nanoseconds if use_sim_time
                           else info.get("received_timestamp") or time.time_ns())
             if index == self._instruction_index:
@@ -139,7 +153,25 @@ class RecorderNode(Node):
         return EpisodeInfo(task=str(self.get_parameter("task").value), instruction=self._instruction,
                            operator=str(self.get_parameter("operator").value))
 
+    def _clock_mismatch(self) -> str | None:
+        """Why the live streams' stamps are on another clock than this node's, or None."""
+        if self.max_clock_offset_s <= 0:
+            return None
+        stamps = {}
+        for index, data in enumerate(self._newest):
+            stamp = None if data is None else header_stamp_ns(data)
+            if stamp is not None:
+                stamps[self.recorder.topics[index].name] = stamp
+        return clock_mismatch(self.get_clock().now().nanoseconds,
+                              bool(self.get_parameter("use_sim_time").value), stamps,
+                              time.time_ns(), self.max_clock_offset_s)
+
     def _start(self, request, response):
+        mismatch = self._clock_mismatch()
+        if mismatch is not None:
+            response.success, response.message = False, f"refused: {mismatch}"
+            self.get_logger().error(f"cannot start an episode: {mismatch}")
+            return response
         self._update_graph()
         try:
             episode = self.recorder.start(self._info(), self.get_clock().now().nanoseconds)
