@@ -1,11 +1,14 @@
-# Training recipe for the `cpu` model preset (the CPU-deployable policy). The preset's recipe
-# wants a VTP-pretrained tactile encoder (tactile.vtp_checkpoint); until a VTP run exists this
-# recipe trains it from scratch (`wo_vtp`). Format: star_policy/training/config.py.
+# Training recipe for the `cpu` model preset (the CPU-deployable policy): the whole STAR recipe,
+# the tactile encoder starting from VTP (tactile.vtp_checkpoint, made first by
+# `star-train --stage vtp --config vtp_cpu --output runs/vtp_cpu`; the path is relative to the
+# directory star-train runs in, `--vtp-checkpoint` gives another). `ablation: wo_vtp` trains
+# the paper's "w/o VTP" instead. Format: star_policy/training/config.py.
 model:
   preset: cpu
-  ablation: wo_vtp
+  ablation: null
   overrides:
     max_token_len: 224           # the prompt of the longest task instruction (98 characters) is 187 tokens
+    tactile: {vtp_checkpoint: runs/vtp_cpu/tactile_encoder.safetensors}
   sentencepiece_model: null
 data:
   batch_size: 32

@@ -1,12 +1,13 @@
 # The paper's post-training recipe (appendix "Training Details": batch 256, pi0.5 architecture)
 # with openpi's pi0.5 optimizer defaults (AdamW b1 0.9, b2 0.95, eps 1e-8, weight decay 1e-10,
-# clip 1.0; cosine from 2.5e-5 after 1k warmup steps to 2.5e-6 at 30k). Needs a GPU, a VTP
-# checkpoint (model.overrides.tactile.vtp_checkpoint) and PaliGemma's tokenizer file.
-# Format: star_policy/training/config.py.
+# clip 1.0; cosine from 2.5e-5 after 1k warmup steps to 2.5e-6 at 30k). Needs a GPU, the VTP
+# tactile encoder (`star-train --stage vtp --config vtp_paper --output runs/vtp_paper`, or
+# --vtp-checkpoint) and PaliGemma's tokenizer file. Format: star_policy/training/config.py.
 model:
   preset: paper
   ablation: null
-  overrides: {}
+  overrides:
+    tactile: {vtp_checkpoint: runs/vtp_paper/tactile_encoder.safetensors}
   sentencepiece_model: null      # path to paligemma_tokenizer.model
 data:
   batch_size: 256

@@ -83,6 +83,11 @@ def save_vtp_weights(vit: ViTEncoder, path: str | Path) -> None:
 
 def load_vtp_weights(encoder: TactileEncoder, path: str | Path) -> None:
     """Initialise the encoder's ViT from a VTP safetensors file; any key or shape mismatch raises."""
+    if not Path(path).is_file():
+        raise FileNotFoundError(
+            f"VTP checkpoint {path} not found (tactile.vtp_checkpoint): pretrain it with "
+            f"`star-train --stage vtp` (its <output>/tactile_encoder.safetensors), give another "
+            f"with --vtp-checkpoint, or train without VTP (ablation wo_vtp)")
     loaded = load_file(str(path))
     require_matching_state(f"VTP checkpoint {path}", encoder.vtp_state_dict(), loaded)
     encoder.vit.load_state_dict({k[len("vit."):]: v for k, v in loaded.items()})

@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -78,10 +79,22 @@ def save_training_checkpoint(run_dir: str | Path, step: int, model: VTLAModel,
     """Write checkpoint ``step`` (model + optimizer + ``info``, the weight EMA's state dict
     when given), point ``last`` at it, and keep only the newest ``keep_last`` step directories
     (0: keep all)."""
+    return write_step_checkpoint(
+        run_dir, step, lambda d: save_checkpoint(d, model, norm_stats, tokenizer, ema_state),
+        optimizer, info, keep_last)
+
+
+def write_step_checkpoint(run_dir: str | Path, step: int, write_model: Callable[[Path], Any],
+                          optimizer: torch.optim.Optimizer, info: dict[str, Any],
+                          keep_last: int = 0) -> Path:
+    """The checkpoint protocol for any model: ``write_model(directory)`` writes its files into
+    the partial directory, the optimizer state and ``info`` join them, then the rename, the
+    ``last`` link and pruning to ``keep_last``."""
     final = checkpoint_dir(run_dir, step)
     partial = final.with_name(final.name + ".partial")
     shutil.rmtree(partial, ignore_errors=True)
-    save_checkpoint(partial, model, norm_stats, tokenizer, ema_state)
+    partial.mkdir(parents=True)
+    write_model(partial)
     tensors, meta = optimizer_tensors(optimizer)
     save_file(tensors, str(partial / STATE_TENSORS))
     (partial / STATE_JSON).write_text(json.dumps({"step": step, **meta, **info}, indent=1) + "\n",

@@ -4,16 +4,21 @@
 
     star-train --dataset out/dataset --output runs/tiny --config tiny [--steps N] [--resume]
     star-train --dataset out/task --output runs/post --config tiny --init-from runs/tiny/checkpoints/last
+    star-train --stage vtp --dataset out/dataset --output runs/vtp_cpu --config vtp_cpu
 
 The recipe is config/training/<config>.yaml (or a YAML path); flags override its ``run``
 section. Checkpoints land in ``<output>/checkpoints/<step>/`` (``last`` links the newest), in
 the format ``star-infer`` loads; ``<output>/metrics.jsonl`` logs every ``run.log_every`` steps.
 ``--init-from`` starts stage 2 (task post-training) from a stage-1 checkpoint's weights with a
 fresh optimizer and schedule; ``--norm-stats`` picks whose normalization statistics it uses.
+``--stage vtp`` pretrains the tactile encoder instead (vtp_trainer.py) and writes
+``<output>/tactile_encoder.safetensors``, the file a policy recipe's ``tactile.vtp_checkpoint``
+names (``--vtp-checkpoint`` overrides it).
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import shutil
 import sys
 from collections.abc import Sequence
@@ -22,7 +27,7 @@ from pathlib import Path
 from star_msgs_py.cli import cli_main
 
 from .checkpoints import CHECKPOINTS_DIR
-from .config import load_train_config
+from .config import TrainConfig, load_train_config
 from .trainer import METRICS_FILE, NORM_STATS_CHOICES, Trainer
 
 
@@ -43,6 +48,13 @@ def build_parser() -> argparse.ArgumentParser:
                         help="stop (and checkpoint) after the step that uses up this much time")
     parser.add_argument("--resume", action="store_true",
                         help="continue from <output>/checkpoints/last (same recipe and model)")
+    parser.add_argument("--stage", choices=("policy", "vtp"), default="policy",
+                        help="policy: the VTLA model (default); vtp: visual-tactile pretraining "
+                             "of the tactile encoder (recipes vtp_*)")
+    parser.add_argument("--vtp-checkpoint", metavar="FILE",
+                        help="the VTP tactile encoder the policy starts from "
+                             "(model tactile.vtp_checkpoint; a --stage vtp run's "
+                             "tactile_encoder.safetensors)")
     parser.add_argument("--init-from", metavar="CKPT",
                         help="stage 2: start from this checkpoint's weights, with a fresh "
                              "optimizer and schedule (unlike --resume)")
@@ -72,16 +84,33 @@ def prepare_run_dir(output: Path, *, resume: bool, overwrite: bool) -> None:
     (output / METRICS_FILE).unlink(missing_ok=True)
 
 
+def with_vtp_checkpoint(config: TrainConfig, path: str) -> TrainConfig:
+    """The recipe with ``tactile.vtp_checkpoint`` set to ``path`` in its model overrides."""
+    overrides = dict(config.model.overrides)
+    overrides["tactile"] = {**overrides.get("tactile", {}), "vtp_checkpoint": str(path)}
+    return dataclasses.replace(config, model=dataclasses.replace(
+        config.model, overrides=overrides)).validate()
+
+
 @cli_main("star-train")
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(list(sys.argv[1:] if argv is None else argv))
     config = load_train_config(args.config).with_overrides(
         steps=args.steps, seed=args.seed, bf16=args.bf16, save_every=args.save_every,
         device=args.device)
+    if args.stage == "vtp" and (args.init_from or args.vtp_checkpoint):
+        raise ValueError("--init-from and --vtp-checkpoint are for --stage policy")
+    if args.vtp_checkpoint:
+        config = with_vtp_checkpoint(config, args.vtp_checkpoint)
     prepare_run_dir(Path(args.output), resume=args.resume, overwrite=args.overwrite)
-    trainer = Trainer(config, args.dataset, args.output, resume=args.resume,
-                      init_from=args.init_from, norm_stats=args.norm_stats,
-                      progress=args.progress)
+    if args.stage == "vtp":
+        from .vtp_trainer import VTPTrainer
+        trainer = VTPTrainer(config, args.dataset, args.output, resume=args.resume,
+                             progress=args.progress)
+    else:
+        trainer = Trainer(config, args.dataset, args.output, resume=args.resume,
+                          init_from=args.init_from, norm_stats=args.norm_stats,
+                          progress=args.progress)
     result = trainer.run(time_budget_s=args.time_budget)
     last = result.history[-1] if result.history else {}
     print(f"[train] done at step {result.steps}: loss {last.get('loss', float('nan')):.4g}; "

@@ -68,10 +68,12 @@ def learning_rate(step: int, opt: OptimizerSection, sched: ScheduleSection, step
     return sched.final_lr + (opt.lr - sched.final_lr) * 0.5 * (1.0 + math.cos(math.pi * progress))
 
 
-def step_generator(seed: int, step: int, stream: int) -> torch.Generator:
-    """A CPU generator seeded from (seed, step, stream) alone (stream 1: image augmentation)."""
+def step_generator(seed: int, step: int, stream: int,
+                   device: torch.device | str = "cpu") -> torch.Generator:
+    """A generator seeded from (seed, step, stream) alone (stream 1: image augmentation,
+    2: VTP masks)."""
     state = np.random.SeedSequence([seed, step, stream]).generate_state(1)[0]
-    return torch.Generator().manual_seed(int(state))
+    return torch.Generator(device=device).manual_seed(int(state))
 
 
 def step_noise(model: VTLAModel, batch: int, seed: int, step: int
