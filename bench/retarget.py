@@ -11,10 +11,15 @@ Inputs: every generated human motion (power grasp, pinch, tilted-thumb pinch, fi
 reference's weights) against the same per-frame targets for every method; position error = mean
 fingertip distance robot vs glove; thumb error = rotation angle between the fingertip frames;
 pinch gap = the robot's thumb-index tip distance while the glove's tips touch (< 3 mm apart).
+The robustness table (right hand, per motion): the orientation's price (fingertip error over
+position-only), the cold start (mean loss of the 10 frames after each reset, one every second as
+at every engage, over the same frames solved warm) and glitches (one frame in eleven with a
+fingertip displaced 25-85 mm: the largest deviation of any joint from the clean motion's output).
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib.util
 import statistics
 import sys
@@ -60,14 +65,14 @@ def dex_retargeter(side: str, auto_close: bool):
     return solve
 
 
-def star_retargeter(side: str, kin: HandKinematics, auto_close: bool, orientation: bool):
+def star_retargeter(side: str, kin: HandKinematics, auto_close: bool, orientation: bool,
+                    glitches: bool = True):
     base = load_teleop_config().retarget
-    config = RetargetConfig(
-        huber_delta=HUBER_DELTA, vector_weights=REFERENCE_WEIGHTS,
+    config = dataclasses.replace(
+        base, huber_delta=HUBER_DELTA, vector_weights=REFERENCE_WEIGHTS,
         orientation_weights=base.orientation_weights if orientation else {},
-        temporal_weight=base.temporal_weight, auto_close=AutoCloseConfig(enabled=auto_close),
-        max_iterations=base.max_iterations, max_solve_time_s=base.max_solve_time_s,
-        step_tolerance=base.step_tolerance)
+        auto_close=AutoCloseConfig(enabled=auto_close),
+        glitches=dataclasses.replace(base.glitches, enabled=glitches))
     retargeter = Retargeter(kin, config)
 
     def solve(positions, rotations, vectors):
@@ -135,6 +140,59 @@ def solver_benchmark(seconds: float) -> None:
                 "dex-retargeting in the same run",
                 ["auto-close", "method", "median ms", "p99 ms", "speed-up", "loss x1e3",
                  "loss / dex", "pos err mm", "thumb err deg", "pinch gap mm"], totals)
+
+
+def with_glitches(frames, seed: int = 0):
+    """One frame in eleven with one fingertip displaced 25-85 mm in a random direction."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for k, (positions, rotations) in enumerate(frames):
+        positions = positions.copy()
+        if k % 11 == 5:
+            direction = rng.normal(size=3)
+            positions[rng.integers(5)] += rng.uniform(0.025, 0.085) * direction / np.linalg.norm(direction)
+        out.append((positions, rotations))
+    return out
+
+
+def robustness_benchmark(seconds: float) -> None:
+    side, segment = "right", 60
+    kin, glove = HandKinematics(side), GloveKinematics(side)
+    generator = HandMotionGenerator(glove, seed=1)
+    makers = [("dex-retargeting DexPilot", lambda: dex_retargeter(side, False)),
+              ("STAR position only", lambda: star_retargeter(side, kin, False, False)),
+              ("STAR + orientation (default)", lambda: star_retargeter(side, kin, False, True)),
+              ("STAR default, no glitch filter",
+               lambda: star_retargeter(side, kin, False, True, glitches=False))]
+    judge = DexPilotTargets(REFERENCE_WEIGHTS, AutoCloseConfig(enabled=False))
+    rows = []
+    for motion in MOTIONS:
+        frames = [glove.fingertips(a) for a in generator.motion(motion, seconds, 60.0).angles]
+        glitched = with_glitches(frames)
+        errors = {}
+        for label, make in makers:
+            warm = run_method(make(), frames, kin, False)
+            errors[label] = statistics.fmean(warm["pos"])
+            resets = []                       # a fresh solver every second, as at every engage
+            for start in range(0, len(frames), segment):
+                resets += run_method(make(), frames[start:start + segment], kin, False)["loss"]
+            after = [k for k in range(segment, len(frames)) if k % segment < 10]
+            cold = (statistics.fmean(resets[k] for k in after)
+                    / statistics.fmean(warm["loss"][k] for k in after)) if after else float("nan")
+            clean_solve, glitch_solve = make(), make()
+            deviation = 0.0
+            for (p, r), (gp, gr) in zip(frames, glitched):
+                q_clean = clean_solve(p, r, judge.update(p)[0].copy())
+                q_glitch = glitch_solve(gp, gr, judge.update(gp)[0].copy())
+                deviation = max(deviation, float(np.abs(q_glitch - q_clean).max()))
+            rows.append([motion, label, 1e3 * errors[label],
+                         errors[label] / errors["STAR position only"]
+                         if "STAR position only" in errors else "-",
+                         statistics.fmean(warm["thumb"]), cold, deviation])
+    print_table(f"Robustness, right hand, {seconds:g} s per motion at 60 Hz: the orientation's "
+                "price, cold starts (a reset every 1 s) and glitches (1 frame in 11, 25-85 mm)",
+                ["motion", "method", "pos err mm", "pos err / position-only", "thumb err deg",
+                 "loss after reset / warm", "glitch: max joint deviation rad"], rows)
 
 
 def _mean_mm(values: list[float]) -> object:
@@ -248,12 +306,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=3.0, help="seconds of each motion")
-    parser.add_argument("--latency-seconds", type=float, default=10.0)
+    parser.add_argument("--latency-seconds", type=float, default=10.0,
+                        help="seconds of the glove node latency run (0: skip it)")
     args = parser.parse_args()
     if importlib.util.find_spec("dex_retargeting") is None:
         sys.exit("dex-retargeting is missing: pip install -r requirements-bench.txt -c requirements.txt")
     solver_benchmark(args.seconds)
-    latency_benchmark(args.latency_seconds)
+    robustness_benchmark(args.seconds)
+    if args.latency_seconds > 0:
+        latency_benchmark(args.latency_seconds)
 
 
 if __name__ == "__main__":

@@ -40,6 +40,22 @@ retarget:
   max_iterations: 8            # Levenberg-Marquardt iterations per frame (warm-started)
   max_solve_time_s: 0.003      # per hand per frame; the best iterate so far is used after it
   step_tolerance: 3.0e-3       # rad: a smaller step is the last one
+  # Orientation never costs the grasp: a fingertip's orientation weight is scaled by
+  # 1 / ((1 + (position error / orientation_gate_m)^2) (1 + (axis chord / orientation_gate_chord)^2))
+  # (the chord: norm of the z and x axis differences), taken once per frame. On the generated
+  # motions and a thumb pointing across the palm the mean fingertip error stays within 5 % of
+  # position-only (ungated: +2 to +64 %), with 26-66 % of the ungated thumb orientation gain.
+  orientation_gate_m: 0.001
+  orientation_gate_chord: 0.3
+  # The first frame after a reset or engage has no warm start: the best of a few start poses,
+  # no pull towards the arbitrary previous pose, orientation ungated until the thumb's basin is
+  # found, and this budget.
+  cold_start_iterations: 60
+  cold_start_time_s: 0.03
+  glitches:                    # tracked fingertips that jump are held one frame (retarget/glitches.py)
+    enabled: true
+    max_jump_m: 0.02           # per frame from the last accepted position (60 Hz: 1.2 m/s)
+    max_held_frames: 3         # then the input is taken as it is
 
 arm:
   # Calibration: pose of the tracker world in the robot base frame (base_link).

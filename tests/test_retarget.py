@@ -11,9 +11,10 @@ from star_msgs_py.paths import config_path
 from star_msgs_py.robot_description import hand_model_path, joint_couplings
 from star_msgs_py.rotations import matrix_angle
 from star_teleop.glove.model import GloveKinematics
-from star_teleop.motions import HandMotionGenerator
+from star_teleop.motions import MOTIONS, HandMotionGenerator
 from star_teleop.retarget import dexpilot
-from star_teleop.retarget.dexpilot import AutoCloseConfig
+from star_teleop.retarget.dexpilot import AutoCloseConfig, DexPilotTargets, vector_loss
+from star_teleop.retarget.glitches import GlitchConfig, GlitchFilter
 from star_teleop.retarget.hand_kinematics import FINGERS, HandKinematics
 from star_teleop.retarget.solver import RetargetConfig, Retargeter
 from star_teleop.teleop_config import load_teleop_config
@@ -181,8 +182,9 @@ def test_orientation_term_lowers_thumb_orientation_error_on_tilted_thumb_inputs(
     frames = [glove.fingertips(a) for a in
               HandMotionGenerator(glove).motion("tilted_thumb_pinch", 2.0, 30.0).angles]
     errors = {}
-    for weight in (0.0, 0.1):
-        retargeter = Retargeter(right, RetargetConfig(orientation_weights={"thumb": weight}, **UNBOUNDED))
+    for weight in (0.0, 0.1):     # the term itself, ungated (see the gate's test below)
+        retargeter = Retargeter(right, RetargetConfig(orientation_weights={"thumb": weight},
+                                                      orientation_gate_m=1.0, **UNBOUNDED))
         errors[weight] = np.mean([rotation_angle(right.forward(retargeter.retarget(p, r))[1][0], r[0])
                                   for p, r in frames])
     # By position alone the robot thumb stays opposed, about 30 deg from the supinated human
@@ -217,15 +219,20 @@ def test_unreachable_targets_stay_within_joint_limits(right):
 
 
 def test_iterations_are_bounded(right):
-    retargeter = Retargeter(right, RetargetConfig(max_iterations=2, **UNBOUNDED))
+    retargeter = Retargeter(right, RetargetConfig(max_iterations=2, cold_start_iterations=3,
+                                                  **UNBOUNDED))
     p, r = [a.copy() for a in right.forward(right.upper * 0.9)]
     retargeter.retarget(p, r)
-    assert retargeter.report.iterations <= 2
+    assert retargeter.report.cold and retargeter.report.iterations <= 3
+    p, r = [a.copy() for a in right.forward(right.upper * 0.8)]
+    retargeter.retarget(p, r)
+    assert not retargeter.report.cold and retargeter.report.iterations <= 2
 
 
 def test_low_pass_filter_smooths_the_output(right):
-    plain = Retargeter(right, RetargetConfig(**UNBOUNDED))
-    smooth = Retargeter(right, RetargetConfig(low_pass_alpha=0.25, **UNBOUNDED))
+    off = GlitchConfig(enabled=False)            # the step below is a jump on purpose
+    plain = Retargeter(right, RetargetConfig(glitches=off, **UNBOUNDED))
+    smooth = Retargeter(right, RetargetConfig(low_pass_alpha=0.25, glitches=off, **UNBOUNDED))
     start = [a.copy() for a in right.forward(right.neutral)]
     for r in (plain, smooth):
         r.retarget(*start)
@@ -256,3 +263,129 @@ def test_config_rejects_unknown_fingers_and_bad_values():
         RetargetConfig(low_pass_alpha=0.0)
     with pytest.raises(ValueError, match="escape_dist"):
         AutoCloseConfig(project_dist=0.06, escape_dist=0.05)
+
+
+# -- real-motion robustness: cold start, the orientation's price in position, glitches ----------
+def motion_frames(side, motion, seconds=3.0, seed=1):
+    glove = GloveKinematics(side)
+    return [glove.fingertips(a) for a in
+            HandMotionGenerator(glove, seed=seed).motion(motion, seconds, 60.0).angles]
+
+
+def deployed(**overrides):
+    return dataclasses.replace(load_teleop_config().retarget, **UNBOUNDED, **overrides)
+
+
+def loss_of(kin, q, positions):
+    config = load_teleop_config().retarget
+    targets, weights = DexPilotTargets(config.vector_weights, config.auto_close).update(positions)
+    return vector_loss(kin.forward(q)[0], targets, weights, config.huber_delta)
+
+
+@pytest.mark.parametrize("motion", MOTIONS)
+def test_the_first_frame_after_a_reset_converges_from_any_start_pose(right, motion):
+    """Engaging mid-motion (frame 1 s in): the first solve reaches the loss that many warm frames
+    reach, from the neutral pose, both limit corners and random poses (it used to leave the thumb
+    on its thumb_mcp limit for the next frames)."""
+    positions, rotations = motion_frames("right", motion)[60]
+    reference = Retargeter(right, deployed(max_iterations=200))
+    for _ in range(30):
+        q_ref = reference.retarget(positions, rotations)
+    best = loss_of(right, q_ref, positions)
+    rng = np.random.default_rng(3)
+    starts = [None, right.lower, right.upper, *rng.uniform(right.lower, right.upper, (3, 10))]
+    for start in starts:
+        retargeter = Retargeter(right, deployed(cold_start_time_s=10.0))
+        retargeter.reset(start)
+        q = retargeter.retarget(positions, rotations)
+        assert retargeter.report.cold
+        # Within 10 %: cold, the orientation weighs without its chord gate (it picks the basin).
+        assert loss_of(right, q, positions) <= best * 1.10, (start, loss_of(right, q, positions), best)
+
+
+def fingertip_and_thumb_errors(kin, frames, config):
+    retargeter = Retargeter(kin, config)
+    tip, thumb = [], []
+    for p, r in frames:
+        robot_p, robot_r = kin.forward(retargeter.retarget(p, r))
+        tip.append(np.linalg.norm(robot_p - p, axis=1).mean())
+        thumb.append(rotation_angle(robot_r[0], r[0]))
+    return float(np.mean(tip)), float(np.mean(thumb))
+
+
+@pytest.mark.parametrize("motion", MOTIONS)
+def test_orientation_costs_at_most_10_percent_fingertip_error_and_still_turns_the_thumb(right, motion):
+    frames = motion_frames("right", motion)
+    tip_position_only, thumb_position_only = fingertip_and_thumb_errors(
+        right, frames, deployed(orientation_weights={}))
+    tip, thumb = fingertip_and_thumb_errors(right, frames, deployed())
+    assert tip <= 1.10 * tip_position_only, (tip, tip_position_only)
+    assert thumb < thumb_position_only - 1.0, (thumb, thumb_position_only)
+
+
+def test_an_unreachable_thumb_direction_gives_up_the_direction_not_the_tip(right):
+    """The human thumb pointing across the palm (its frame turned 90 deg about the pad normal):
+    the 3-joint thumb cannot match tip and direction; ungated, the tip moves away."""
+    frames = motion_frames("right", "pinch", seconds=1.0)
+    about_x = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])   # the pad normal
+    across = []
+    for p, r in frames:
+        r = r.copy()
+        r[0] = r[0] @ about_x
+        across.append((p, r))
+    tip_position_only, _ = fingertip_and_thumb_errors(right, across, deployed(orientation_weights={}))
+    tip_gated, _ = fingertip_and_thumb_errors(right, across, deployed())
+    tip_ungated, _ = fingertip_and_thumb_errors(right, across, deployed(
+        orientation_gate_m=1.0, orientation_gate_chord=1e3))
+    assert tip_gated <= 1.10 * tip_position_only, (tip_gated, tip_position_only)
+    assert tip_ungated > 1.3 * tip_position_only, (tip_ungated, tip_position_only)
+
+
+def test_glitch_filter_holds_one_frame_outliers_and_takes_confirmed_moves_a_frame_late():
+    f = GlitchFilter(GlitchConfig(max_jump_m=0.02, max_held_frames=3))
+    base = np.zeros((5, 3))
+    out, _, held = f.filter(base)
+    assert not held.any()
+    glitch = base.copy()
+    glitch[1, 0] = 0.06                                   # the index jumps 60 mm for one frame
+    out, _, held = f.filter(glitch)
+    assert list(held) == [False, True, False, False, False] and out[1, 0] == 0.0
+    assert f.largest_held_jump_m == pytest.approx(0.06)
+    out, _, held = f.filter(base + 0.001)                 # back: accepted
+    assert not held.any() and out[1, 0] == pytest.approx(0.001)
+    moved = base + [0.05, 0.0, 0.0]                       # a real move: held once, then taken
+    assert f.filter(moved)[2].all()
+    out, _, held = f.filter(moved + 0.002)
+    assert not held.any() and out[0, 0] == pytest.approx(0.052)
+    for k in range(3):                                    # wild input: held 3 frames at most
+        assert f.filter(base + [(-1) ** k * 0.2, 0, 0])[2].all()
+    assert not f.filter(base + [0.3, 0, 0])[2].any()
+    assert f.held_frames == 5
+
+
+def test_tracking_glitches_do_not_swing_the_joints(right):
+    """One frame in eleven of a motion with a fingertip displaced 25-85 mm (real tracking streams
+    jump like that; 20 mm is the threshold): with the filter the output stays near the clean
+    motion's; without, joints swing."""
+    frames = motion_frames("right", "finger_wiggle")
+    rng = np.random.default_rng(5)
+    glitched = []
+    for k, (p, r) in enumerate(frames):
+        p = p.copy()
+        if k % 11 == 5:
+            finger = rng.integers(5)
+            direction = rng.normal(size=3)
+            p[finger] += rng.uniform(0.025, 0.085) * direction / np.linalg.norm(direction)
+        glitched.append((p, r))
+
+    def outputs(frames, config):
+        retargeter = Retargeter(right, config)
+        return np.array([retargeter.retarget(p, r) for p, r in frames]), retargeter
+
+    clean, _ = outputs(frames, deployed())
+    filtered, retargeter = outputs(glitched, deployed())
+    unfiltered, _ = outputs(glitched, deployed(glitches=GlitchConfig(enabled=False)))
+    held_back = np.abs(filtered - clean).max()          # a glitched finger lags one frame at most
+    swung = np.abs(unfiltered - clean).max()
+    assert held_back < 0.15 and swung > 0.3, (held_back, swung)
+    assert retargeter.glitches.held_frames >= len(frames) // 11 - 2

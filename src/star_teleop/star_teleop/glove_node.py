@@ -59,6 +59,7 @@ class SideStats:
     hand_commands: int = 0
     arm_commands: int = 0
     held: int = 0                    # commands republished while holding
+    held_fingertips: int = 0         # frames whose jumping fingertips the retargeter held
     solve_times_s: deque = field(default_factory=lambda: deque(maxlen=2000))
 
 
@@ -289,7 +290,14 @@ class GloveTeleopNode(Node):
                                         throttle_duration_sec=WARN_PERIOD_S)
                 continue
             state.stats.solved += 1
-            state.stats.solve_times_s.append(state.retargeter.report.solve_time_s)
+            report = state.retargeter.report
+            state.stats.solve_times_s.append(report.solve_time_s)
+            if report.held:
+                state.stats.held_fingertips += 1
+                self.get_logger().warning(
+                    f"{state.side}: held fingertips {list(report.held)} for a frame: they jumped "
+                    f"{1e3 * report.largest_jump_m:.0f} mm (tracking glitch?)",
+                    throttle_duration_sec=WARN_PERIOD_S)
             stamp_ns = stamp_ns or self.get_clock().now().nanoseconds
             with state.lock:
                 if self.engaged or not self.config.node.hands_require_engage:

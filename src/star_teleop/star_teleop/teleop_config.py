@@ -17,6 +17,7 @@ from .arm_teleop import ArmConfig
 from .glove.model import GloveConfig
 from .paddle import PaddleConfig
 from .retarget.dexpilot import AutoCloseConfig, VectorWeights
+from .retarget.glitches import GlitchConfig
 from .retarget.solver import RetargetConfig
 
 
@@ -76,6 +77,7 @@ def load_teleop_config(path: str | Path | None = None) -> TeleopConfig:
                             wrist=float(retarget.pop("wrist_vector_weight", 15.0)))
     auto_close = _section(retarget, "auto_close", _fields(AutoCloseConfig))
     retarget["auto_close"] = AutoCloseConfig(**auto_close)
+    retarget["glitches"] = GlitchConfig(**_section(retarget, "glitches", _fields(GlitchConfig)))
     retarget["orientation_weights"] = dict(retarget.get("orientation_weights") or {})
     arm = _section(raw, "arm", _fields(ArmConfig))
     if "tracker_world_in_base" in arm:

@@ -3,14 +3,24 @@
 Per frame it minimises, over the actuated joints ``q`` within their limits,
 
     E(q) = DexPilot vector loss (dexpilot.py)
-         + sum_f w_f (|z_f(q) - z*_f|^2 + |x_f(q) - x*_f|^2)     orientation of fingertip f
-         + lambda |q - q_prev|^2                                  temporal regularizer
+         + sum_f w_f g_f (|z_f(q) - z*_f|^2 + |x_f(q) - x*_f|^2)   orientation of fingertip f
+         + lambda |q - q_prev|^2                                    temporal regularizer
 
 where ``z``/``x`` are the fingertip frame's finger axis and pad normal (robot from FK, ``*`` from
-the glove). The solver is a damped Gauss-Newton (Levenberg-Marquardt) on this small problem:
-analytic pinocchio frame Jacobians through the passive-joint coupling, Huber handled by
-iteratively reweighted least squares, box limits by an active set plus projection, a warm start
-extrapolated from the last two frames, and a bound on both iterations and time per frame.
+the glove). The orientation is bought only where it costs little position: its weight is
+gated by the fingertip's position error e_f (wrist-to-tip vector residual) and by how far the
+axes are from matching (chord c_f, the norm of the axis differences),
+``g_f = 1 / ((1 + (e_f / orientation_gate_m)^2) (1 + (c_f / orientation_gate_chord)^2))``, so a
+thumb that cannot match both the tip and its direction gives up the direction, not the grasp. The solver is a damped Gauss-Newton
+(Levenberg-Marquardt) on this small problem: analytic pinocchio frame Jacobians through the
+passive-joint coupling, Huber handled by iteratively reweighted least squares (the gate is taken
+once per frame, at its start point), box
+limits by an active set plus projection, a warm start extrapolated from the last two frames,
+and a bound on both iterations and time per frame. The first frame after a reset (no warm
+start) starts from the best of a few start poses, without the temporal pull towards an
+arbitrary previous pose, first with the orientation ungated (it picks the thumb's basin) and
+then gated from there, with ``cold_start_iterations`` and ``cold_start_time_s``. Tracked
+fingertips that jump are held at the input (:mod:`.glitches`).
 """
 from __future__ import annotations
 
@@ -22,7 +32,9 @@ import numpy as np
 
 from star_msgs_py.errors import ShapeError, require_finite
 
-from .dexpilot import NUM_VECTORS, SELECTION, AutoCloseConfig, DexPilotTargets, VectorWeights
+from .dexpilot import (NUM_PAIRS, NUM_VECTORS, SELECTION, AutoCloseConfig, DexPilotTargets,
+                       VectorWeights)
+from .glitches import GlitchConfig, GlitchFilter
 from .hand_kinematics import FINGERS, LEVI_CIVITA, HandKinematics
 
 _AXES = (2, 0)    # fingertip frame columns compared: z (along the finger), x (pad normal)
@@ -43,6 +55,11 @@ class RetargetConfig:
     max_iterations: int = 8
     max_solve_time_s: float = 0.003
     step_tolerance: float = 3e-3
+    orientation_gate_m: float = 0.001
+    orientation_gate_chord: float = 0.3
+    cold_start_iterations: int = 60
+    cold_start_time_s: float = 0.03
+    glitches: GlitchConfig = GlitchConfig()
 
     def __post_init__(self) -> None:
         unknown = set(self.orientation_weights) - set(FINGERS)
@@ -57,6 +74,10 @@ class RetargetConfig:
             raise ValueError(f"low_pass_alpha must be in (0, 1] or null, got {self.low_pass_alpha}")
         if self.max_iterations < 1 or self.huber_delta <= 0:
             raise ValueError("max_iterations must be >= 1 and huber_delta > 0")
+        if (self.cold_start_iterations < 1 or not self.orientation_gate_m > 0
+                or not self.orientation_gate_chord > 0):
+            raise ValueError("cold_start_iterations must be >= 1 and orientation_gate_m, "
+                             "orientation_gate_chord > 0")
 
 
 @dataclass
@@ -67,6 +88,9 @@ class SolveReport:
     cost: float = float("nan")
     solve_time_s: float = 0.0
     converged: bool = False
+    cold: bool = False                          # the first frame after a reset
+    held: tuple[str, ...] = ()                  # fingers whose input jumped and was held
+    largest_jump_m: float = 0.0                 # of the held fingertips
 
 
 class Retargeter:
@@ -84,21 +108,31 @@ class Retargeter:
         self._axis_index = (9 * self._axis_finger[:, None] + 3 * np.arange(3)[None, :]
                             + axis_column[:, None])       # into rotations.reshape(-1)
         self._axis_row_weight = np.repeat(2.0 * weights[self._axis_finger], 3)
+        self._axis_wrist_vector = NUM_PAIRS + self._axis_finger     # that finger's tip vector
         self._human_axes = np.zeros((len(self._axis_finger), 3))
         self._regularizer = 2.0 * config.temporal_weight * np.eye(kinematics.num_joints)
         self.q = kinematics.neutral.copy()        # last solution (warm start)
         self._q_before = self.q                   # the one before it
         self._filtered: np.ndarray | None = None
         self._damping = _MIN_DAMPING
+        self._cold = True
+        self._chord_gate = 1.0 / config.orientation_gate_chord ** 2
+        self._frame_gate: np.ndarray | None = None
+        self._ungated = False
+        span = kinematics.upper - kinematics.lower
+        self._start_poses = [kinematics.lower + f * span for f in (0.15, 0.5, 0.85)]
+        self.glitches = GlitchFilter(config.glitches)
         self.report = SolveReport()
 
     def reset(self, q: np.ndarray | None = None) -> None:
-        """Forget the previous frame (warm start, projection state, filter)."""
+        """Forget the previous frame (warm start, projection state, filter, input history)."""
         self.q = self.kin.neutral.copy() if q is None else np.clip(q, self.kin.lower, self.kin.upper)
         self._q_before = self.q
         self.dexpilot.reset()
         self._filtered = None
         self._damping = _MIN_DAMPING
+        self._cold = True
+        self.glitches.reset()
 
     def retarget(self, tip_positions: np.ndarray, tip_rotations: np.ndarray | None = None
                  ) -> np.ndarray:
@@ -109,10 +143,15 @@ class Retargeter:
         use_orientation = tip_rotations is not None and len(self._axis_finger) > 0
         if use_orientation:
             tip_rotations = self._checked(tip_rotations, (len(FINGERS), 3, 3), "fingertip rotations")
+        tip_positions, tip_rotations, held = self.glitches.filter(tip_positions, tip_rotations)
+        if use_orientation:
             self._human_axes[:] = tip_rotations.reshape(-1)[self._axis_index]
         targets, weights = self.dexpilot.update(tip_positions)
         q = self._solve(targets, weights / NUM_VECTORS, use_orientation, start)
+        self.report.held = tuple(FINGERS[i] for i in np.flatnonzero(held))
+        self.report.largest_jump_m = self.glitches.largest_held_jump_m
         self._q_before, self.q = self.q, q
+        self._cold = False
         alpha = self.config.low_pass_alpha
         if alpha is None:
             return q.copy()
@@ -123,22 +162,45 @@ class Retargeter:
     def _solve(self, targets: np.ndarray, vector_weights: np.ndarray, use_orientation: bool,
                start: float) -> np.ndarray:
         cfg, kin = self.config, self.kin
-        q_prev = self.q
-        # Start where the hand is heading: the last solution plus its last motion.
-        q = np.minimum(np.maximum(2.0 * q_prev - self._q_before, kin.lower), kin.upper)
-        cost, hess, grad = self._linearize(q, q_prev, targets, vector_weights, use_orientation)
-        damping = self._damping
-        report = SolveReport(iterations=1, cost=cost)
+        # Cold, the orientation's full weight first picks the thumb's basin (gated from a far
+        # start, position alone settled the thumb in the wrong one), then it is gated there.
+        self._frame_gate, self._ungated = None, self._cold
+        if self._cold:
+            # No motion to extrapolate and no previous pose worth pulling towards: start from the
+            # best of a few poses, with a larger budget, each step regularized towards the last
+            # accepted iterate only (so the solution is not biased towards the start).
+            best = None
+            for q0 in (self.q, *self._start_poses):
+                cost, hess, grad = self._linearize(q0, q0, targets, vector_weights, use_orientation)
+                if best is None or cost < best[0]:
+                    best = (cost, hess, grad, q0)
+            cost, hess, grad, q = best
+            q_prev, damping = q, _MIN_DAMPING
+            max_iterations, max_time = cfg.cold_start_iterations, cfg.cold_start_time_s
+        else:
+            q_prev = self.q
+            # Start where the hand is heading: the last solution plus its last motion.
+            q = np.minimum(np.maximum(2.0 * q_prev - self._q_before, kin.lower), kin.upper)
+            cost, hess, grad = self._linearize(q, q_prev, targets, vector_weights, use_orientation)
+            damping = self._damping
+            max_iterations, max_time = cfg.max_iterations, cfg.max_solve_time_s
+        report = SolveReport(iterations=1, cost=cost, cold=self._cold)
         while True:
             q_new = np.minimum(np.maximum(q + self._box_step(q, hess, grad, damping), kin.lower),
                                kin.upper)
             step = q_new - q
             if float(np.abs(step).max()) < cfg.step_tolerance and damping < 1.0:
                 q = q_new            # a small undamped step: Gauss-Newton's quadratic regime
+                if self._ungated and use_orientation:
+                    # Cold: the basin is found; now gate the orientation there and go on.
+                    self._ungated, self._frame_gate = False, None
+                    cost, hess, grad = self._linearize(q, q, targets, vector_weights, True)
+                    q_prev = q
+                    continue
                 report.converged = True
                 break
-            if (report.iterations >= cfg.max_iterations
-                    or time.perf_counter() - start > cfg.max_solve_time_s):
+            if (report.iterations >= max_iterations
+                    or time.perf_counter() - start > max_time):
                 break
             new_cost, new_hess, new_grad = self._linearize(q_new, q_prev, targets, vector_weights,
                                                            use_orientation)
@@ -149,6 +211,12 @@ class Retargeter:
             gain = (cost - new_cost) / predicted if predicted > 0 else -1.0
             if gain > 0:
                 q, cost, hess, grad = q_new, new_cost, new_hess, new_grad
+                if report.cold:     # proximal point: the pull is towards the last iterate only
+                    dq = q - q_prev
+                    reg = 2.0 * cfg.temporal_weight
+                    cost -= 0.5 * reg * float(dq @ dq)
+                    grad = grad - reg * dq
+                    q_prev = q
             if gain < 0.25:
                 damping = min(damping * 4.0, _MAX_DAMPING)
             elif gain > 0.75:
@@ -184,8 +252,19 @@ class Retargeter:
             # d(R a)/dq = omega x (R a) = -[R a]x omega, and -[u]x_ij = eps_ijk u_k
             skew = np.einsum("ijk,mk->mij", LEVI_CIVITA, robot_axes)
             axes_by_joint = (skew @ angular[self._axis_finger]).reshape(diff.size, -1)
-            weighted = axes_by_joint * self._axis_row_weight[:, None]
-            cost += 0.5 * float(self._axis_row_weight @ (diff * diff))
+            # The gate: the further the fingertip from its position target, and its axes from
+            # the glove's, the less its orientation weighs. Taken at the frame's start point and
+            # held for the frame: re-gating every iteration tripled the iterations per frame.
+            if self._frame_gate is None and self._ungated:  # cold: full weight, see _solve
+                self._frame_gate = self._axis_row_weight
+            elif self._frame_gate is None:
+                mismatch = np.sqrt(np.einsum("ij,ij->i", diff.reshape(-1, 3), diff.reshape(-1, 3)))
+                gate = 1.0 / ((1.0 + (distance[self._axis_wrist_vector] / self.config.orientation_gate_m) ** 2)
+                              * (1.0 + self._chord_gate * mismatch ** 2))
+                self._frame_gate = self._axis_row_weight * np.repeat(gate, 3)
+            row_weight = self._frame_gate
+            weighted = axes_by_joint * row_weight[:, None]
+            cost += 0.5 * float(row_weight @ (diff * diff))
             hess += axes_by_joint.T @ weighted
             grad += weighted.T @ diff
         reg = 2.0 * self.config.temporal_weight
