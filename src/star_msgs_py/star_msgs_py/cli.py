@@ -6,12 +6,14 @@ error type of the project subclasses it and names the file or parameter at fault
 parameter of the wrong type, a topic remapped to an invalid name). The script prints
 ``<prog>: error: <message>`` on stderr, on one line, and exits with :data:`USER_ERROR_EXIT`.
 Anything else is a bug and keeps its traceback. ``STAR_DEBUG=1`` in the environment shows the
-traceback of user errors too (for a bug that raised one of those types).
+traceback of user errors too (for a bug that raised one of those types). SIGINT and SIGTERM
+unwind the script through its cleanup and exit 128 + the signal.
 """
 from __future__ import annotations
 
 import functools
 import os
+import signal
 import sys
 from collections.abc import Callable, Sequence
 
@@ -49,15 +51,27 @@ def report_user_error(prog: str, exc: BaseException) -> int:
 
 
 def cli_main(prog: str) -> Callable[[Callable[..., int]], Callable[..., int]]:
-    """Decorate a console script's ``main(argv)`` so that user errors end as one line, exit 2."""
+    """Decorate a console script's ``main(argv)`` so that user errors end as one line, exit 2,
+    and SIGINT/SIGTERM unwind it through its cleanup (:mod:`star_msgs_py.stop_signals`): one
+    line, exit 128 + the signal (its work is unfinished)."""
     def decorate(main: Callable[..., int]) -> Callable[..., int]:
         @functools.wraps(main)
         def run(argv: Sequence[str] | None = None) -> int:
+            from .stop_signals import StopRequested, StopSignals
+
+            stop = StopSignals(prog)
             try:
                 return main(argv)
             except user_error_types() as exc:
                 if debug_enabled():
                     raise
                 return report_user_error(prog, exc)
+            except (StopRequested, KeyboardInterrupt) as exc:
+                signum = getattr(exc, "signum", signal.SIGINT)
+                print(f"{prog}: stopped by {signal.Signals(signum).name}", file=sys.stderr,
+                      flush=True)
+                return 128 + signum
+            finally:
+                stop.finished()
         return run
     return decorate

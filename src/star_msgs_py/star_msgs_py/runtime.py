@@ -205,9 +205,13 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
               argv: Sequence[str] | None = None, *, clock_source: bool = False) -> int:
     """Run a console-script node: ``--help`` prints usage; ROS arguments follow ``--ros-args``.
 
-    ``make_nodes`` is called after ``rclpy.init`` and returns the nodes to spin until Ctrl-C
-    (or until a node sets its ``exit_requested`` event), in one single-threaded executor (see :class:`SpinThread` for why not a multi-threaded
-    one); the GIL switch interval is shortened for the nodes' own worker threads. Malformed ROS
+    ``make_nodes`` is called after ``rclpy.init`` and returns the nodes to spin until SIGINT or
+    SIGTERM (or until a node sets its ``exit_requested`` event), in one single-threaded
+    executor (see :class:`SpinThread` for why not a multi-threaded one); the GIL switch
+    interval is shortened for the nodes' own worker threads. Either signal, in any state (while
+    the nodes are built, in a callback), unwinds to the nodes' ``destroy_node`` (which seals
+    what they write) and exits 0; cleanup cut short by :mod:`star_msgs_py.stop_signals`'s
+    deadline exits 128 + the signal. rclpy's own signal handlers are not installed. Malformed ROS
     arguments, and a user error raised while the nodes are built (a missing parameter, a bad
     value, a missing file: see :mod:`star_msgs_py.cli`), end as one line and exit status 2;
     ``STAR_DEBUG=1`` shows their traceback. ``STAR_USE_SIM_TIME=1`` in the environment sets
@@ -216,8 +220,10 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
     from .cli import debug_enabled, report_user_error, user_error_types
+    from .stop_signals import StopRequested, StopSignals
 
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
@@ -231,8 +237,10 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
     if sim_time_requested() and not clock_source:
         ros_args = ["--ros-args", "-p", "use_sim_time:=true", *ros_args[1:]]
     force_localhost_discovery()
+    stop = StopSignals(prog)
     try:
-        rclpy.init(args=["--ros-args", *ros_args[1:]] if ros_args else None)
+        rclpy.init(args=["--ros-args", *ros_args[1:]] if ros_args else None,
+                   signal_handler_options=SignalHandlerOptions.NO)
     except RuntimeError as exc:     # rclpy's RCLError: ROS arguments rcl cannot parse
         if debug_enabled():
             raise
@@ -250,15 +258,17 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
         for node in nodes:
             executor.add_node(node)
         while rclpy.ok() and not any(_exit_requested(node) for node in nodes):
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
+            executor.spin_once(timeout_sec=0.1)     # a signal's handler runs between spins
+    except (StopRequested, KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        stop.unwinding()
         shutdown_executor(executor, timeout_sec=2.0)
         for node in nodes:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+        stop.finished()
     return max([int(getattr(node, "exit_code", 0)) for node in nodes], default=0)
 
 

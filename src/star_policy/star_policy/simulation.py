@@ -16,6 +16,7 @@ import rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.signals import SignalHandlerOptions
 
 from star_msgs_py import contract
 from star_msgs_py.contract import SERVICES, SIM_NODE_NAME
@@ -49,7 +50,9 @@ class SimSession:
                  lockstep: bool = False):
         short_gil_switch_interval()       # many busy threads share this interpreter
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        # No rclpy signal handlers: SIGINT/SIGTERM unwind the caller (star_msgs_py.stop_signals)
+        # through close(), instead of shutting the context down under the running nodes.
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.nodes: list[Node] = []
         self.sim = None
         self._spin = SpinThread(context=self.context).start()

@@ -163,9 +163,15 @@ class RenderWorker:
         finally:
             self.rig.close()
 
-    def wait_for_slot(self) -> int:
-        """Block until a buffer is free (the render thread is at most one frame behind)."""
-        return self._free.get()
+    def wait_for_slot(self, stop: threading.Event | None = None) -> int | None:
+        """Block until a buffer is free (the render thread is at most one frame behind); None
+        once ``stop`` is set (a render thread that fell behind never holds a stop up)."""
+        while True:
+            try:
+                return self._free.get(timeout=0.05)
+            except queue.Empty:
+                if stop is not None and stop.is_set():
+                    return None
 
     def submit(self, slot: int, data: mujoco.MjData, stamp_ns: int) -> None:
         """Snapshot ``data`` into ``slot`` (from :meth:`wait_for_slot`) and queue its render."""

@@ -184,7 +184,7 @@ class SimRunner:
         due = [s for s in STREAMS if step_end >= self.next_due[s]]
         slot = None
         if "cameras" in due and self.renderer is not None:
-            slot = self.renderer.wait_for_slot()
+            slot = self.renderer.wait_for_slot(self._stop)
         with self.lock:
             sim.step(sense="tactile" in due)
             now = sim.time_ns

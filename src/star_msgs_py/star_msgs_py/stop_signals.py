@@ -1,0 +1,75 @@
+"""SIGTERM and SIGINT stop every console script promptly, with its files sealed.
+
+``kill``, ``timeout``, systemd and launch systems send SIGTERM; Ctrl-C sends SIGINT. Python
+dies on SIGTERM without running ``finally`` blocks (an episode file left unsealed, a
+``.partial`` export left behind), and rclpy's own handlers shut the ROS context down under the
+node's threads. :class:`StopSignals` treats both signals alike: the first raises
+:class:`StopRequested` in the main thread (where Python runs signal handlers), so the script
+unwinds through its cleanup (nodes destroyed, recorders sealed), and arms a deadline: cleanup
+still running ``grace_s`` later is cut short with one line and exit status 128 + the signal
+(``star-recover`` seals an episode cut short). A second signal exits at once.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+from types import FrameType
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+GRACE_S = 5.0
+
+
+class StopRequested(BaseException):
+    """Raised in the main thread by the first SIGINT/SIGTERM (a BaseException, like
+    KeyboardInterrupt: ``except Exception`` in callbacks does not swallow it)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+class StopSignals:
+    """Install the handlers (main thread only); :meth:`unwinding` once cleanup has begun."""
+
+    def __init__(self, prog: str, grace_s: float = GRACE_S):
+        self.prog, self.grace_s = prog, grace_s
+        self.signum: int | None = None
+        self._raise = True
+        self._done = threading.Event()
+        if threading.current_thread() is threading.main_thread():
+            for sig in STOP_SIGNALS:
+                signal.signal(sig, self._handle)
+
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
+        if self.signum is not None:              # a second signal: no more waiting
+            self._exit(signum, "a second signal")
+        self.signum = signum
+        threading.Thread(target=self._deadline, daemon=True, name="star-stop-deadline").start()
+        if self._raise:
+            raise StopRequested(signum)
+
+    def unwinding(self) -> None:
+        """Cleanup has begun: a first signal from now on only arms the deadline (raising
+        inside the cleanup would cut it short)."""
+        self._raise = False
+
+    def finished(self) -> None:
+        """Cleanup is done: the deadline will not fire."""
+        self._done.set()
+
+    @property
+    def exit_status(self) -> int:
+        """128 + the signal that stopped the script, 0 if none did."""
+        return 0 if self.signum is None else 128 + self.signum
+
+    def _deadline(self) -> None:
+        if not self._done.wait(self.grace_s):
+            self._exit(self.signum, f"cleanup still running {self.grace_s:g} s after it")
+
+    def _exit(self, signum: int, why: str) -> None:
+        name = signal.Signals(signum).name
+        print(f"{self.prog}: stopping on {name}: {why}; exiting now (an episode file left "
+              f"unfinished is sealed by star-recover)", file=sys.stderr, flush=True)
+        os._exit(128 + signum)
