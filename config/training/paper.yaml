@@ -34,4 +34,5 @@ run:
   save_every: 1000
   keep_last: 3
   device: cuda
+  parallel: fsdp                 # under torchrun: FSDP2 shards the 3.5 B model (training/distributed.py)
   num_threads: 0

@@ -47,17 +47,19 @@ class Checkpoint:
 
 
 def save_checkpoint(directory: str | Path, model: VTLAModel, norm_stats: NormStats,
-                    tokenizer: Tokenizer, ema_state: dict[str, torch.Tensor] | None = None
-                    ) -> Path:
+                    tokenizer: Tokenizer, ema_state: dict[str, torch.Tensor] | None = None,
+                    model_state: dict[str, torch.Tensor] | None = None) -> Path:
     """Write a checkpoint directory (created if needed; existing files are replaced);
-    ``ema_state`` (the model's state dict with averaged weights) goes to ema.safetensors."""
+    ``ema_state`` (the model's state dict with averaged weights) goes to ema.safetensors;
+    ``model_state`` replaces ``model.state_dict()`` (a sharded model's gathered weights)."""
     check_tokenizer(tokenizer, model.cfg)
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     (directory / CONFIG_YAML).write_text(yaml.safe_dump(model.cfg.to_dict(), sort_keys=False),
                                          encoding="utf-8")
     meta = {"format": FORMAT, "format_version": FORMAT_VERSION}
-    save_file(_cpu(model.state_dict()), str(directory / WEIGHTS), metadata=meta)
+    state = model.state_dict() if model_state is None else model_state
+    save_file(_cpu(state), str(directory / WEIGHTS), metadata=meta)
     if ema_state is not None:
         save_file(_cpu(ema_state), str(directory / EMA_WEIGHTS), metadata=meta)
     norm_stats.save(directory)

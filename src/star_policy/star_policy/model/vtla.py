@@ -215,16 +215,24 @@ class VTLAModel(nn.Module):
         return self._mask(suffix, Tokens.cat(cache.tokens, suffix))
 
     # -- training -------------------------------------------------------------------------------
+    def forward(self, *args, **kwargs) -> dict[str, torch.Tensor]:
+        """The training objective (:meth:`compute_loss`): what DDP and FSDP wrappers call."""
+        return self.compute_loss(*args, **kwargs)
+
     def compute_loss(self, obs: Observation, actions: torch.Tensor,
                      future_tactile_forces: torch.Tensor | None = None, *,
                      noise: torch.Tensor | None = None, tau: torch.Tensor | None = None,
-                     action_valid: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+                     action_valid: torch.Tensor | None = None,
+                     valid_steps: float | None = None) -> dict[str, torch.Tensor]:
         """Flow-matching loss (active action dims) plus the weighted future tactile loss.
 
         actions: (B, H, 64) normalized; future_tactile_forces: (B, 2, H, 268) taxel forces in
         newtons at steps 1..H after the observation (needed when the recipe predicts them);
         action_valid: (B, H) bool, False for chunk steps past the end of the episode (padding,
-        left out of the flow loss; default all valid).
+        left out of the flow loss; default all valid); valid_steps: what the masked flow loss is
+        divided by (default: this batch's count of valid steps; data-parallel training passes
+        the global batch's count over the number of processes, so the averaged gradients are
+        the global batch's).
         Returns ``{"loss", "flow", "future_tactile"}`` (the last only when predicted).
         """
         c, b = self.cfg, obs.batch_size
@@ -248,7 +256,8 @@ class VTLAModel(nn.Module):
                 raise ShapeError(f"action_valid must have shape {shape[:2]}, got "
                                  f"{tuple(action_valid.shape)}")
             weight = action_valid.to(per_step.dtype)
-            flow = (per_step * weight).sum() / weight.sum().clamp(min=1.0)
+            denominator = weight.sum().clamp(min=1.0) if valid_steps is None else valid_steps
+            flow = (per_step * weight).sum() / denominator
         out = {"flow": flow, "loss": flow}
         if self.future_tactile is not None:
             if future_tactile_forces is None:

@@ -29,19 +29,24 @@ class ImageAugmenter:
         self.crop, self.rotate = crop, math.radians(rotate_deg)
         self.jitter = (brightness, contrast, saturation)
 
-    def __call__(self, images: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+    def __call__(self, images: torch.Tensor, generator: torch.Generator, *, first: int = 0,
+                 total: int | None = None) -> torch.Tensor:
+        """Augment samples ``first .. first + B - 1`` of a batch of ``total`` (default B): the
+        draws are made for the whole batch, so a data-parallel rank's slice gets the draws a
+        single process gives those samples."""
         b, v = images.shape[:2]
+        total = b if total is None else total
+        draws = torch.rand(total, v, 6, generator=generator)[first:first + b].flatten(0, 1)
         x = (images.float().flatten(0, 1) + 1.0) / 2.0                       # (N, 3, S, S) in [0, 1]
         geometric = self.geometric.repeat(b)
         if geometric.any():
-            x[geometric] = self._crop_rotate(x[geometric], generator)
-        x = self._color(x, generator)
+            x[geometric] = self._crop_rotate(x[geometric], draws[geometric, :3])
+        x = self._color(x, draws[:, 3:])
         return (x * 2.0 - 1.0).reshape(images.shape).to(images.dtype)
 
-    def _crop_rotate(self, x: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
-        """A random 95 % crop, resized to full size, rotated by a random angle about its centre."""
-        n = x.shape[0]
-        u = torch.rand(n, 3, generator=generator)
+    def _crop_rotate(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """A random 95 % crop, resized to full size, rotated by a random angle about its centre;
+        ``u`` (N, 3) uniform draws: crop centre x, y and angle."""
         shift = (1.0 - self.crop) * (2.0 * u[:, :2] - 1.0)                  # crop centre, in [-1, 1] units
         angle = self.rotate * (2.0 * u[:, 2] - 1.0)
         cos, sin = torch.cos(angle) * self.crop, torch.sin(angle) * self.crop
@@ -50,10 +55,10 @@ class ImageAugmenter:
         grid = F.affine_grid(theta.to(x.device), list(x.shape), align_corners=False)
         return F.grid_sample(x, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
 
-    def _color(self, x: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
-        n = x.shape[0]
+    def _color(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """Brightness, contrast, saturation from ``u`` (N, 3) uniform draws."""
         spread = torch.tensor(self.jitter)
-        factors = (1.0 + spread * (2.0 * torch.rand(n, 3, generator=generator) - 1.0)).to(x.device)
+        factors = (1.0 + spread * (2.0 * u - 1.0)).to(x.device)
         brightness, contrast, saturation = (factors[:, k, None, None, None] for k in range(3))
         x = (x * brightness).clamp(0.0, 1.0)
         mean = _gray(x).mean(dim=(-3, -2, -1), keepdim=True)

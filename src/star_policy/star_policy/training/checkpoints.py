@@ -75,17 +75,20 @@ def save_training_checkpoint(run_dir: str | Path, step: int, model: VTLAModel,
                              norm_stats: NormStats, tokenizer: Tokenizer,
                              optimizer: torch.optim.Optimizer, info: dict[str, Any],
                              keep_last: int = 0,
-                             ema_state: dict[str, torch.Tensor] | None = None) -> Path:
+                             ema_state: dict[str, torch.Tensor] | None = None,
+                             model_state: dict[str, torch.Tensor] | None = None) -> Path:
     """Write checkpoint ``step`` (model + optimizer + ``info``, the weight EMA's state dict
     when given), point ``last`` at it, and keep only the newest ``keep_last`` step directories
-    (0: keep all)."""
+    (0: keep all). ``model_state`` replaces ``model.state_dict()`` (FSDP: the gathered
+    weights); ``optimizer`` None stores no optimizer state."""
     return write_step_checkpoint(
-        run_dir, step, lambda d: save_checkpoint(d, model, norm_stats, tokenizer, ema_state),
+        run_dir, step,
+        lambda d: save_checkpoint(d, model, norm_stats, tokenizer, ema_state, model_state),
         optimizer, info, keep_last)
 
 
 def write_step_checkpoint(run_dir: str | Path, step: int, write_model: Callable[[Path], Any],
-                          optimizer: torch.optim.Optimizer, info: dict[str, Any],
+                          optimizer: torch.optim.Optimizer | None, info: dict[str, Any],
                           keep_last: int = 0) -> Path:
     """The checkpoint protocol for any model: ``write_model(directory)`` writes its files into
     the partial directory, the optimizer state and ``info`` join them, then the rename, the
@@ -95,7 +98,8 @@ def write_step_checkpoint(run_dir: str | Path, step: int, write_model: Callable[
     shutil.rmtree(partial, ignore_errors=True)
     partial.mkdir(parents=True)
     write_model(partial)
-    tensors, meta = optimizer_tensors(optimizer)
+    tensors, meta = (optimizer_tensors(optimizer) if optimizer is not None
+                     else ({}, {"param_groups": [], "scalars": {}, "optimizer": "not saved"}))
     save_file(tensors, str(partial / STATE_TENSORS))
     (partial / STATE_JSON).write_text(json.dumps({"step": step, **meta, **info}, indent=1) + "\n",
                                       encoding="utf-8")

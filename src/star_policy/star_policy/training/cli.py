@@ -19,10 +19,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import shutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+
+import torch
 
 from star_msgs_py.cli import cli_main
 
@@ -112,6 +115,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                           init_from=args.init_from, norm_stats=args.norm_stats,
                           progress=args.progress)
     result = trainer.run(time_budget_s=args.time_budget)
+    if torch.distributed.is_initialized():             # under torchrun (training/distributed.py)
+        torch.distributed.destroy_process_group()
+        if int(os.environ.get("RANK", "0")) != 0:
+            return 0
     last = result.history[-1] if result.history else {}
     print(f"[train] done at step {result.steps}: loss {last.get('loss', float('nan')):.4g}; "
           f"checkpoint {result.checkpoint}")

@@ -72,6 +72,7 @@ class RunSection:
     keep_last: int = 3            # checkpoints kept on disk (the final one is always kept); 0 = all
     device: str = "cpu"
     num_threads: int = 0          # torch intra-op threads; 0 = torch's default
+    parallel: str = "ddp"         # under torchrun: ddp or fsdp (training/distributed.py)
 
 
 @dataclass(frozen=True)
@@ -101,6 +102,8 @@ class TrainConfig:
             problems.append("optimizer.grad_clip_norm must be >= 0")
         if self.schedule.warmup_steps < 0 or self.schedule.decay_steps < 0:
             problems.append("schedule steps must be >= 0")
+        if self.run.parallel not in ("ddp", "fsdp"):
+            problems.append("run.parallel must be ddp or fsdp")
         if self.run.steps < 1 or self.run.log_every < 1 or self.run.save_every < 1:
             problems.append("run.steps, run.log_every and run.save_every must be >= 1")
         if problems:

@@ -172,12 +172,15 @@ class ChunkDataset(torch.utils.data.Dataset):
 class StepBatchSampler(torch.utils.data.Sampler[list[int]]):
     """The sample indices of training steps ``start_step .. steps - 1``: each epoch is a seeded
     permutation of the dataset (``default_rng([seed, epoch])``) and batches run across epoch
-    boundaries, so step s always gets the same batch: a resumed run sees what it would have."""
+    boundaries, so step s always gets the same batch: a resumed run sees what it would have.
+    With ``world`` > 1 processes, rank ``rank`` gets its even share of that global batch
+    (samples ``[rank b, (rank + 1) b)``, b = batch_size / world)."""
 
     def __init__(self, num_samples: int, batch_size: int, seed: int, steps: int,
-                 start_step: int = 0):
+                 start_step: int = 0, *, rank: int = 0, world: int = 1):
         self.n, self.batch_size, self.seed = num_samples, batch_size, seed
         self.steps, self.start_step = steps, start_step
+        self.rank, self.local = rank, batch_size // world
         self._epochs: dict[int, np.ndarray] = {}
 
     def _permutation(self, epoch: int) -> np.ndarray:
@@ -193,7 +196,7 @@ class StepBatchSampler(torch.utils.data.Sampler[list[int]]):
 
     def __iter__(self) -> Iterator[list[int]]:
         for step in range(self.start_step, self.steps):
-            yield self.batch(step)
+            yield self.batch(step)[self.rank * self.local:(self.rank + 1) * self.local]
 
     def __len__(self) -> int:
         return max(self.steps - self.start_step, 0)
