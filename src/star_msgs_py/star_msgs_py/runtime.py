@@ -202,7 +202,8 @@ def sim_time_requested() -> bool:
 
 
 def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
-              argv: Sequence[str] | None = None, *, clock_source: bool = False) -> int:
+              argv: Sequence[str] | None = None, *, clock_source: bool = False,
+              params: str | None = None) -> int:
     """Run a console-script node: ``--help`` prints usage; ROS arguments follow ``--ros-args``.
 
     ``make_nodes`` is called after ``rclpy.init`` and returns the nodes to spin until SIGINT or
@@ -216,7 +217,9 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
     value, a missing file: see :mod:`star_msgs_py.cli`), end as one line and exit status 2;
     ``STAR_DEBUG=1`` shows their traceback. ``STAR_USE_SIM_TIME=1`` in the environment sets
     ``use_sim_time:=true`` on the nodes (a ``-p use_sim_time:=...`` given after it wins), except
-    for the ``clock_source`` (star-sim, which publishes ``/clock``).
+    for the ``clock_source`` (star-sim, which publishes ``/clock``). ``params`` names the
+    executable's ``config/params/<params>.yaml``, which ``--help`` lists
+    (:mod:`star_msgs_py.params_files`).
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -228,11 +231,14 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
     own_args = argv[:len(argv) - len(ros_args)]
+    from .params_files import help_text
+
+    epilog = ("ROS parameters and remappings go after --ros-args, e.g. --ros-args -p "
+              f"use_sim_time:=true ({SIM_TIME_ENV}=1 sets it on every star-* node but star-sim)")
+    listing = help_text(params) if params else ""
     parser = argparse.ArgumentParser(prog=prog, description=description,
-                                     epilog="ROS parameters and remappings go after --ros-args, "
-                                            "e.g. --ros-args -p use_sim_time:=true "
-                                            f"({SIM_TIME_ENV}=1 sets it on every star-* node "
-                                            "but star-sim)")
+                                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                                     epilog=epilog + ("\n\n" + listing if listing else ""))
     parser.parse_args(own_args)
     if sim_time_requested() and not clock_source:
         ros_args = ["--ros-args", "-p", "use_sim_time:=true", *ros_args[1:]]

@@ -264,7 +264,8 @@ class PolicyNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return node_main("star_policy infer", DESCRIPTION, lambda: [PolicyNode()], argv)
+    return node_main("star_policy infer", DESCRIPTION, lambda: [PolicyNode()], argv,
+                     params="infer")
 
 
 if __name__ == "__main__":

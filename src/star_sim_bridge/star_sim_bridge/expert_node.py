@@ -198,7 +198,8 @@ class ExpertNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return node_main("star_sim_bridge expert", DESCRIPTION, lambda: [ExpertNode()], argv)
+    return node_main("star_sim_bridge expert", DESCRIPTION, lambda: [ExpertNode()], argv,
+                     params="expert")
 
 
 if __name__ == "__main__":

@@ -256,7 +256,8 @@ class SimNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     return node_main("star_sim_bridge sim", DESCRIPTION, lambda: [SimNode()], argv,
-                     clock_source=True)      # it publishes /clock: never on sim time itself
+                     clock_source=True,      # it publishes /clock: never on sim time itself
+                     params="sim")
 
 
 if __name__ == "__main__":

@@ -363,7 +363,8 @@ class GloveTeleopNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return node_main("star_teleop glove", DESCRIPTION, lambda: [GloveTeleopNode()], argv)
+    return node_main("star_teleop glove", DESCRIPTION, lambda: [GloveTeleopNode()], argv,
+                     params="glove")
 
 
 if __name__ == "__main__":

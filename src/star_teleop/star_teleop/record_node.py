@@ -234,7 +234,8 @@ class RecorderNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return node_main("star_teleop record", DESCRIPTION, lambda: [RecorderNode()], argv)
+    return node_main("star_teleop record", DESCRIPTION, lambda: [RecorderNode()], argv,
+                     params="record")
 
 
 if __name__ == "__main__":

@@ -203,7 +203,8 @@ class ReplayNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return node_main("star_teleop replay", DESCRIPTION, lambda: [ReplayNode()], argv)
+    return node_main("star_teleop replay", DESCRIPTION, lambda: [ReplayNode()], argv,
+                     params="replay")
 
 
 if __name__ == "__main__":
