@@ -33,6 +33,8 @@ setup(
             "star-recover = star_teleop.recording.recover:main",
             "export = star_teleop.dataset.export:main",
             "star-export = star_teleop.dataset.export:main",
+            "ops = star_teleop.ops.cli:main",
+            "star-ops = star_teleop.ops.cli:main",
         ],
     },
 )
