@@ -24,7 +24,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import print_table  # noqa: E402
 
-EXECUTORS = ("multi", "single")
+EXECUTORS = ("multi", "single", "events")   # events: rclpy.experimental.EventsExecutor
 SWITCH_INTERVALS = (5e-3, 1e-4)
 SUBSCRIPTIONS = 4
 
@@ -56,8 +56,12 @@ def measure(executor_kind: str, switch_interval: float, seconds: float, rate_hz:
     source = rclpy.create_node("bench_publisher", context=context)
     pubs = [source.create_publisher(JointState, f"/bench/topic_{i}", COMMAND_QOS)
             for i in range(SUBSCRIPTIONS)]
-    executor = (MultiThreadedExecutor(num_threads=4, context=context) if executor_kind == "multi"
-                else SingleThreadedExecutor(context=context))
+    if executor_kind == "events":
+        from rclpy.experimental import EventsExecutor
+        executor = EventsExecutor(context=context)
+    else:
+        executor = (MultiThreadedExecutor(num_threads=4, context=context)
+                    if executor_kind == "multi" else SingleThreadedExecutor(context=context))
     executor.add_node(node)
     stop = threading.Event()
 

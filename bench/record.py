@@ -8,6 +8,11 @@ run on the same messages, the recorder's write path (queue + writer thread + ros
 fsync at close) against the raw ``mcap`` writer (same chunk size, fsync at close).
 
     source scripts/env.sh && python bench/record.py --duration 60
+    python bench/record.py --duration 45 --busy 2       # a busy robot: two busy-loop processes
+    python bench/record.py --stream-executor node       # rclpy's executor takes the streams
+
+``--busy N`` runs N busy-loop processes on the machine's cores for the whole episode (a robot
+whose other work takes the CPU); the recorder must then still lose nothing it was delivered.
 """
 from __future__ import annotations
 
@@ -111,6 +116,12 @@ def main() -> None:
     parser.add_argument("--keep", action="store_true", help="keep the recorded episode")
     parser.add_argument("--dds-profile", default=str(config_path("fastdds_large_data.xml")),
                         help="Fast DDS XML profile for both processes ('' = Fast DDS defaults)")
+    parser.add_argument("--busy", type=int, default=0,
+                        help="busy-loop processes running during the episode")
+    parser.add_argument("--stream-executor", default="taker", choices=("taker", "node"),
+                        help="the recorder's stream_executor parameter")
+    parser.add_argument("--no-throughput", action="store_true",
+                        help="skip the write-path comparison against the raw mcap writer")
     args = parser.parse_args()
     if args.dds_profile:
         os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = args.dds_profile
@@ -134,7 +145,8 @@ def main() -> None:
     work = Path(tempfile.mkdtemp(prefix="star-bench-record-", dir=os.environ.get("STAR_BENCH_DIR")))
     recorder = subprocess.Popen(
         [sys.executable, "-m", "star_teleop.record_node", "--ros-args", "-p",
-         f"output_dir:={work}", "-p", "min_free_space_mb:=0.0", "-p", "task:=bench"],
+         f"output_dir:={work}", "-p", "min_free_space_mb:=0.0", "-p", "task:=bench",
+         "-p", f"stream_executor:={args.stream_executor}"],
         stdout=subprocess.DEVNULL, stderr=open(work / "recorder.log", "w"),
         env=dict(os.environ, ROS_LOG_DIR=str(work)))
     context = rclpy.Context()
@@ -147,9 +159,16 @@ def main() -> None:
         started = call_service(node, Trigger, SERVICES["recorder/start"].name, timeout_s=300.0)
         if not started.success:
             raise RuntimeError(started.message)
+        busy_loops = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
+                      for _ in range(args.busy)]
         load_before = os.getloadavg()
         cpu0, busy0, wall0 = cpu_seconds(recorder.pid), machine_busy(), time.monotonic()
-        publisher.run(args.duration)
+        try:
+            publisher.run(args.duration)
+        finally:
+            for loop in busy_loops:
+                loop.kill()
+                loop.wait()
         stopped = call_service(node, Trigger, SERVICES["recorder/stop"].name, timeout_s=300.0)
         cpu1, busy1, wall1 = cpu_seconds(recorder.pid), machine_busy(), time.monotonic()
         load_after = os.getloadavg()
@@ -183,19 +202,25 @@ def main() -> None:
     file_mb = path.stat().st_size / MB
     profile = Path(args.dds_profile).name if args.dds_profile else "Fast DDS default transports"
     print_table(f"recorder under full contract load, {args.duration:.0f} s, Fast DDS localhost "
-                f"({profile})",
+                f"({profile}), stream_executor {args.stream_executor}, {args.busy} busy loops",
                 ["topic", "Hz", "published", "delivered", "written", "dropped in recorder",
                  "DDS gaps"], rows)
 
-    topics = [RecordedTopic(TOPICS[k].name, message_definition(TOPICS[k].msg_type)) for k in keys]
-    sample, sample_bytes = read_sample(path, args.sample_mb * MB)
-    raw, core = [], []
-    for _ in range(2):  # alternate, so a burst of load elsewhere hits both
-        raw.append(raw_writer_seconds(sample, work / "raw.mcap", topics))
-        (work / "raw.mcap").unlink()
-        core.append(recorder_core_seconds(sample, work / "core", topics))
-    raw_mbps, core_mbps = sample_bytes / MB / min(raw), sample_bytes / MB / min(core)
     busy = (busy1[0] - busy0[0]) / max(1, busy1[1] - busy0[1])
+    throughput = []
+    if not args.no_throughput:
+        topics = [RecordedTopic(TOPICS[k].name, message_definition(TOPICS[k].msg_type)) for k in keys]
+        sample, sample_bytes = read_sample(path, args.sample_mb * MB)
+        raw, core = [], []
+        for _ in range(2):  # alternate, so a burst of load elsewhere hits both
+            raw.append(raw_writer_seconds(sample, work / "raw.mcap", topics))
+            (work / "raw.mcap").unlink()
+            core.append(recorder_core_seconds(sample, work / "core", topics))
+        raw_mbps, core_mbps = sample_bytes / MB / min(raw), sample_bytes / MB / min(core)
+        throughput = [
+            [f"raw mcap writer on {sample_bytes / MB:.0f} MB of these messages (MB/s)", raw_mbps],
+            ["recorder write path on the same messages (MB/s)", core_mbps],
+            ["recorder / raw mcap writer", core_mbps / raw_mbps]]
     print_table("recorder throughput and load", ["metric", "value"], [
         ["episode wall time (s)", wall],
         ["camera payload published (MB/s)", publisher.camera_bytes / MB / wall],
@@ -208,9 +233,7 @@ def main() -> None:
         ["recorder process CPU (% of one core)", 100 * (cpu1 - cpu0) / wall],
         ["machine CPU busy during run (% of all cores)", 100 * busy],
         ["load average 1 min before / after", f"{load_before[0]:.2f} / {load_after[0]:.2f}"],
-        [f"raw mcap writer on {sample_bytes / MB:.0f} MB of these messages (MB/s)", raw_mbps],
-        ["recorder write path on the same messages (MB/s)", core_mbps],
-        ["recorder / raw mcap writer", core_mbps / raw_mbps],
+        *throughput,
     ])
     if args.keep:
         print(f"kept {work}")

@@ -4,6 +4,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -193,3 +194,29 @@ def test_malformed_bytes_are_recorded_verbatim_and_the_node_keeps_recording(ros,
     assert data[0] == garbage
     assert [deserialize_message(d, PoseStamped) for d in data[1:]] == \
         traffic.sent["left_arm/ee_command"]
+
+
+@pytest.mark.parametrize("stream_executor", ["taker", "node"])
+def test_both_stream_executors_record_every_command_with_its_dds_sequence(ros, tmp_path,
+                                                                         stream_executor):
+    """The default lean taker (star_msgs_py.taker) and the node's own executor both take every
+    reliable command, with the message info: DDS reception time and publication sequence."""
+    node = ros.add(RecorderNode(context=ros.context, parameter_overrides=recorder_parameters(
+        tmp_path, stream_executor=stream_executor)))
+    assert (node._taker is not None) == (stream_executor == "taker")
+    traffic = TrafficPublisher(ros, ["left_arm/ee_command", "joint_states"])
+    traffic.wait_for_recorder()
+    start = call_trigger(ros, "recorder/start")
+    assert start.success, start.message
+    traffic.publish(rounds=25, period_s=0.01)
+    name = TOPICS["left_arm/ee_command"].name
+    ros.wait_until(lambda: node.recorder.progress()[name].received == 25, 20.0, "25 commands")
+    assert call_trigger(ros, "recorder/stop").success
+    _, _, _, messages = read_mcap(start.message)
+    commands = [m for topic, m, _ in messages if topic == name]
+    assert len(commands) == 25
+    sequences = [m.sequence for m in commands]
+    assert sequences == list(range(sequences[0], sequences[0] + 25)) and sequences[0] >= 1
+    sent = [stamp_to_ns(m.header.stamp) for m in traffic.sent["left_arm/ee_command"]]
+    assert [m.publish_time for m in commands] == sent
+    assert all(0 < m.log_time - m.publish_time < 10e9 for m in commands)   # DDS reception time

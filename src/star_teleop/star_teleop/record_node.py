@@ -10,6 +10,9 @@ as failed at the last time of the old clock (its log times would otherwise run b
 log line says so, and the next start begins a fresh episode. A start is refused, with the
 one-line fix, while a live stream is stamped on another clock than the node's (sim time next
 to a node on wall time: ``recording.clock_check``; ``max_clock_offset_s``, <= 0 skips it).
+The recorded streams are taken by :class:`star_msgs_py.taker.MessageTaker` on a node of their
+own, ``<name>_streams`` (parameter ``stream_executor``: ``taker``; ``node``: this node's
+executor takes them, at about 3x the CPU per message).
 """
 from __future__ import annotations
 
@@ -26,6 +29,7 @@ from star_msgs_py.contract import SERVICES, message_class, topic
 from star_msgs_py.qos import subscriber_qos
 from star_msgs_py.runtime import node_main, topic_parameter
 from star_msgs_py.services import contract_service
+from star_msgs_py.taker import MessageTaker
 
 from .recording import rosbag2_format as rb
 from .recording.clock_check import clock_mismatch, header_stamp_ns
@@ -70,6 +74,13 @@ class RecorderNode(Node):
         self._instruction = ""
 
         sub_group = MutuallyExclusiveCallbackGroup()
+        # The recorded streams: taken by a lean loop of their own (star_msgs_py.taker), or by
+        # whatever spins this node (stream_executor: node, rclpy's executor: 3x the CPU).
+        kind = self.declare_parameter("stream_executor", "taker").value
+        if kind not in ("taker", "node"):
+            raise ValueError(f"parameter stream_executor must be 'taker' or 'node', got {kind!r}")
+        self._taker = (MessageTaker(f"{self.get_name()}_streams", context=self.context,
+                                    namespace=self.get_namespace()) if kind == "taker" else None)
         self._subscriptions_by_index = []
         topics = []
         # The newest message of each live stamped stream (None: not stamped or latched), for
@@ -84,10 +95,13 @@ class RecorderNode(Node):
             qos = subscriber_qos(spec)
             qos = QoSProfile(history=qos.history, depth=self.settings.subscription_depth,
                              reliability=qos.reliability, durability=qos.durability)
-            sub = self.create_subscription(
-                message_class(spec.msg_type), topic_parameter(self, key), self._callback(index), qos,
-                raw=True,
-                callback_group=sub_group)
+            if self._taker is not None:
+                sub = self._taker.subscribe(message_class(spec.msg_type), topic_parameter(self, key),
+                                            qos, self._callback(index), raw=True)
+            else:
+                sub = self.create_subscription(
+                    message_class(spec.msg_type), topic_parameter(self, key), self._callback(index),
+                    qos, raw=True, callback_group=sub_group)
             self._subscriptions_by_index.append(sub)
             topics.append(RecordedTopic(sub.topic_name, message_definition(spec.msg_type),
                                         latched=spec.qos == "latched", key=key))
@@ -101,6 +115,8 @@ class RecorderNode(Node):
             contract_service(self, key, handler, callback_group=service_group)
         self.create_timer(1.0, self._refresh_graph, callback_group=service_group)
         self._clock_jumps = watch_clock_jumps(self, self._on_clock_jump)
+        if self._taker is not None:
+            self._taker.start()
         self._warn_unfinished()
         self.get_logger().info(
             f"recording {len(topics)} topics to {self.settings.output_path} "
@@ -227,6 +243,8 @@ class RecorderNode(Node):
                 f"readable")
 
     def destroy_node(self) -> None:
+        if self._taker is not None:
+            self._taker.stop()          # no more messages, then the episode is closed
         result = self.recorder.shutdown(self.get_clock().now().nanoseconds)
         if result is not None:
             self.get_logger().info(f"shutdown: {result.summary()}")
