@@ -174,3 +174,27 @@ def test_episode_buttons_fail_clearly_without_a_recorder_and_call_it_when_presen
                    "the recorder service to appear")
     operator.press(buttons["start_episode"])
     assert called.wait(10), "the paddle's start press reaches the recorder"
+
+
+def test_a_glove_frame_that_jumps_is_held_and_logged(ros, teleop, capfd):
+    """One glove frame whose fingertips lie far from their neighbours' (a tracking glitch): the
+    retargeter holds those fingertips for that frame and the node says so, throttled."""
+    node, operator, hand, arm = teleop
+    operator.press(node.config.paddle.buttons["engage"])
+    hand.wait_for(5, timeout=15)
+    operator.glove_on = False                              # frames by hand from here
+    generator = HandMotionGenerator(operator.glove)
+    steady, far = generator.keypose("pinch"), generator.keypose("power_grasp")
+    names = operator.glove.joint_names
+
+    def send(angles):
+        solved = node.stats(SIDE).solved
+        operator.pub_glove.publish(encode_joint_state(names, angles))
+        ros.wait_until(lambda: node.stats(SIDE).solved > solved, 10, "that frame solved")
+    for _ in range(5):
+        send(steady)
+    held = node.stats(SIDE).held_fingertips
+    send(far)                                              # the glitch
+    send(steady)
+    assert node.stats(SIDE).held_fingertips == held + 1
+    assert "held fingertips" in capfd.readouterr().err
