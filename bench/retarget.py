@@ -39,7 +39,7 @@ from star_teleop.motions import MOTIONS, HandMotionGenerator  # noqa: E402
 from star_teleop.retarget.dexpilot import (AutoCloseConfig, DexPilotTargets, VectorWeights,  # noqa: E402
                                            vector_loss)
 from star_teleop.retarget.hand_kinematics import FINGERS, HandKinematics, fingertip_frame  # noqa: E402
-from star_teleop.retarget.solver import RetargetConfig, Retargeter  # noqa: E402
+from star_teleop.retarget.solver import Retargeter  # noqa: E402
 from star_teleop.teleop_config import load_teleop_config  # noqa: E402
 
 HUBER_DELTA = 0.03          # dex-retargeting DexPilotOptimizer's default

@@ -300,7 +300,8 @@ def test_the_first_frame_after_a_reset_converges_from_any_start_pose(right, moti
         q = retargeter.retarget(positions, rotations)
         assert retargeter.report.cold
         # Within 10 %: cold, the orientation weighs without its chord gate (it picks the basin).
-        assert loss_of(right, q, positions) <= best * 1.10, (start, loss_of(right, q, positions), best)
+        loss = loss_of(right, q, positions)
+        assert loss <= best * 1.10, (start, loss, best)
 
 
 def fingertip_and_thumb_errors(kin, frames, config):
@@ -314,7 +315,7 @@ def fingertip_and_thumb_errors(kin, frames, config):
 
 
 @pytest.mark.parametrize("motion", MOTIONS)
-def test_orientation_costs_at_most_10_percent_fingertip_error_and_still_turns_the_thumb(right, motion):
+def test_orientation_costs_at_most_10_percent_fingertip_error_and_turns_the_thumb(right, motion):
     frames = motion_frames("right", motion)
     tip_position_only, thumb_position_only = fingertip_and_thumb_errors(
         right, frames, deployed(orientation_weights={}))
@@ -333,7 +334,8 @@ def test_an_unreachable_thumb_direction_gives_up_the_direction_not_the_tip(right
         r = r.copy()
         r[0] = r[0] @ about_x
         across.append((p, r))
-    tip_position_only, _ = fingertip_and_thumb_errors(right, across, deployed(orientation_weights={}))
+    tip_position_only, _ = fingertip_and_thumb_errors(right, across,
+                                                      deployed(orientation_weights={}))
     tip_gated, _ = fingertip_and_thumb_errors(right, across, deployed())
     tip_ungated, _ = fingertip_and_thumb_errors(right, across, deployed(
         orientation_gate_m=1.0, orientation_gate_chord=1e3))

@@ -96,8 +96,9 @@ class RecorderNode(Node):
             qos = QoSProfile(history=qos.history, depth=self.settings.subscription_depth,
                              reliability=qos.reliability, durability=qos.durability)
             if self._taker is not None:
-                sub = self._taker.subscribe(message_class(spec.msg_type), topic_parameter(self, key),
-                                            qos, self._callback(index), raw=True)
+                sub = self._taker.subscribe(message_class(spec.msg_type),
+                                            topic_parameter(self, key), qos, self._callback(index),
+                                            raw=True)
             else:
                 sub = self.create_subscription(
                     message_class(spec.msg_type), topic_parameter(self, key), self._callback(index),

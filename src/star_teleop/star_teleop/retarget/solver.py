@@ -11,15 +11,15 @@ the glove). The orientation is bought only where it costs little position: its w
 gated by the fingertip's position error e_f (wrist-to-tip vector residual) and by how far the
 axes are from matching (chord c_f, the norm of the axis differences),
 ``g_f = 1 / ((1 + (e_f / orientation_gate_m)^2) (1 + (c_f / orientation_gate_chord)^2))``, so a
-thumb that cannot match both the tip and its direction gives up the direction, not the grasp. The solver is a damped Gauss-Newton
-(Levenberg-Marquardt) on this small problem: analytic pinocchio frame Jacobians through the
-passive-joint coupling, Huber handled by iteratively reweighted least squares (the gate is taken
-once per frame, at its start point), box
-limits by an active set plus projection, a warm start extrapolated from the last two frames,
-and a bound on both iterations and time per frame. The first frame after a reset (no warm
-start) starts from the best of a few start poses, without the temporal pull towards an
-arbitrary previous pose, first with the orientation ungated (it picks the thumb's basin) and
-then gated from there, with ``cold_start_iterations`` and ``cold_start_time_s``. Tracked
+thumb that cannot match both the tip and its direction gives up the direction, not the grasp.
+The solver is a damped Gauss-Newton (Levenberg-Marquardt) on this small problem: analytic
+pinocchio frame Jacobians through the passive-joint coupling, Huber handled by iteratively
+reweighted least squares (the gate is taken once per frame, at its start point), box limits by
+an active set plus projection, a warm start extrapolated from the last two frames, and a bound
+on both iterations and time per frame. The first frame after a reset (no warm start) starts
+from the best of a few start poses, without the temporal pull towards an arbitrary previous
+pose, first with the orientation ungated (it picks the thumb's basin) and then gated from
+there, with ``cold_start_iterations`` and ``cold_start_time_s``. Tracked
 fingertips that jump are held at the input (:mod:`.glitches`).
 """
 from __future__ import annotations
@@ -259,8 +259,8 @@ class Retargeter:
                 self._frame_gate = self._axis_row_weight
             elif self._frame_gate is None:
                 mismatch = np.sqrt(np.einsum("ij,ij->i", diff.reshape(-1, 3), diff.reshape(-1, 3)))
-                gate = 1.0 / ((1.0 + (distance[self._axis_wrist_vector] / self.config.orientation_gate_m) ** 2)
-                              * (1.0 + self._chord_gate * mismatch ** 2))
+                position = distance[self._axis_wrist_vector] / self.config.orientation_gate_m
+                gate = 1.0 / ((1.0 + position ** 2) * (1.0 + self._chord_gate * mismatch ** 2))
                 self._frame_gate = self._axis_row_weight * np.repeat(gate, 3)
             row_weight = self._frame_gate
             weighted = axes_by_joint * row_weight[:, None]
