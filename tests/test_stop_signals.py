@@ -198,3 +198,14 @@ def test_a_batch_command_stops_with_its_partial_output_removed(tmp_path):
     assert proc.wait(timeout=STOP_WAIT_S) == 128 + signal.SIGTERM
     assert "demo-batch: stopped by SIGTERM" in (tmp_path / "stuck.log").read_text()
     assert not (tmp_path / "out.partial").exists()
+
+
+def test_the_handlers_before_are_restored_when_a_main_returns():
+    """A CLI main run inside a test (eval, collect, train) leaves pytest's Ctrl-C as it was."""
+    from star_msgs_py.stop_signals import StopSignals
+
+    before = {sig: signal.getsignal(sig) for sig in SIGNALS}
+    stop = StopSignals("demo")
+    assert all(signal.getsignal(sig) == stop._handle for sig in SIGNALS)
+    stop.finished()
+    assert {sig: signal.getsignal(sig) for sig in SIGNALS} == before

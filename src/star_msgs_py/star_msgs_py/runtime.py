@@ -248,6 +248,7 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
         rclpy.init(args=["--ros-args", *ros_args[1:]] if ros_args else None,
                    signal_handler_options=SignalHandlerOptions.NO)
     except RuntimeError as exc:     # rclpy's RCLError: ROS arguments rcl cannot parse
+        stop.finished()
         if debug_enabled():
             raise
         return report_user_error(prog, ValueError(f"invalid ROS arguments {ros_args[1:]}: {exc}"))

@@ -31,16 +31,17 @@ class StopRequested(BaseException):
 
 
 class StopSignals:
-    """Install the handlers (main thread only); :meth:`unwinding` once cleanup has begun."""
+    """Install the handlers (main thread only); :meth:`unwinding` once cleanup has begun,
+    :meth:`finished` when it is done."""
 
     def __init__(self, prog: str, grace_s: float = GRACE_S):
         self.prog, self.grace_s = prog, grace_s
         self.signum: int | None = None
         self._raise = True
         self._done = threading.Event()
+        self._previous = {}
         if threading.current_thread() is threading.main_thread():
-            for sig in STOP_SIGNALS:
-                signal.signal(sig, self._handle)
+            self._previous = {sig: signal.signal(sig, self._handle) for sig in STOP_SIGNALS}
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         if self.signum is not None:              # a second signal: no more waiting
@@ -56,8 +57,12 @@ class StopSignals:
         self._raise = False
 
     def finished(self) -> None:
-        """Cleanup is done: the deadline will not fire."""
+        """Cleanup is done: the deadline will not fire, and the handlers that were installed
+        before are back (a main run inside a test leaves pytest's Ctrl-C alone)."""
         self._done.set()
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+        self._previous = {}
 
     @property
     def exit_status(self) -> int:
