@@ -67,7 +67,7 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
         "operator": "operator name written into each episode",
         "max_clock_offset_s": "refuse a start while a stream is stamped this far off the "
                               "node's clock (<= 0: no check)",
-        "stream_executor": "how the subscriptions are spun",
+        "stream_executor": "taker: the recorder's own wait set (less CPU); node: rclpy's executor",
     },
     "infer": {
         "checkpoint": "checkpoint directory made by star-train (or set replay_dataset)",

@@ -19,6 +19,7 @@ recorder:
     services.recorder.discard: /recorder/discard_episode # service name of contract service recorder.discard
     services.recorder.start: /recorder/start_episode # service name of contract service recorder.start
     services.recorder.stop: /recorder/stop_episode   # service name of contract service recorder.stop
+    stream_executor: taker                           # taker: the recorder's own wait set (less CPU); node: rclpy's executor
     task: ''                                         # task name written into each episode
     topics.cmd_vel: /cmd_vel                         # topic of contract stream cmd_vel
     topics.episode.status: /star/episode_status      # topic of contract stream episode.status
