@@ -221,3 +221,33 @@ def test_the_glove_node_reanchors_the_arm_after_the_clock_jumps_back(ros, sim_cl
                        10, "the arm re-anchored at the new end-effector pose")
     finally:
         operator.stop()
+
+
+def test_the_expert_plays_the_restarted_sims_episode(ros, sim_process):
+    """The restarted sim's first episode starts at the same sim time as the old one's: without
+    the jump callback the expert would go on with the old plan (its clock in the "future")."""
+    from star_sim_bridge.expert_node import ExpertNode
+
+    log = ros.subscribe("/rosout", Log, 200)
+    joints = inbox(ros, "joint_states")
+    commands = inbox(ros, "left_arm/ee_command")
+    sim_process.start()
+    expert = ros.add(ExpertNode(context=ros.context, parameter_overrides=[
+        Parameter("use_sim_time", value=True)]))
+    ros.wait_until(lambda: expert.playing is not None and len(commands) >= 10, timeout=120.0,
+                   what="the expert playing the first sim's episode")
+    first_start = expert.playing
+    ros.wait_until(lambda: joints.last is not None
+                   and stamp_to_ns(joints.last.header.stamp) > first_start + 2e9, timeout=60.0,
+                   what="2 s of the episode")
+    sim_process.stop()
+    old_end = stamp_to_ns(joints.last.header.stamp)
+    commands.clear()
+    sim_process.start()
+    ros.wait_until(lambda: any(stamp_to_ns(m.header.stamp) < old_end - 1e9
+                               for m in commands.messages), timeout=120.0,
+                   what="a command stamped in the restarted sim's time")
+    plays = [m.msg for m in log.messages if m.name == expert.get_name() and "playing" in m.msg]
+    jumps = [m.msg for m in log.messages if m.name == expert.get_name() and "jumped back" in m.msg]
+    assert len(plays) == 2 and len(jumps) == 1, (plays, jumps)
+    assert expert.playing == first_start            # the same start stamp, planned afresh

@@ -11,7 +11,10 @@ plan is refused with one error line. With ``lockstep.enabled`` (next to a sim in
 acts on the episode's 30 Hz tick grid as the sim reaches each tick and permits the sim's next
 step (:mod:`star_sim_bridge.expert.lockstep`), so a demonstration does not depend on the CPU. An in-process caller (e.g. ``star-collect``) follows it
 through ``playing`` (the episode start being played), ``executing`` (a threading event, set
-while the expert acts) and ``refused`` (episode start and reason of the last refusal).
+while the expert acts) and ``refused`` (episode start and reason of the last refusal). When the
+node clock jumps back (a restarted sim: its first episode may carry the old one's start stamp)
+the episode, its plan and the observations are dropped and the next status plans afresh (one
+log line, :mod:`star_msgs_py.clock_jumps`).
 """
 from __future__ import annotations
 
@@ -28,6 +31,7 @@ from star_msgs_py.lockstep_codec import decode_hold, encode_permit
 from star_msgs_py.pose_codec import decode_pose, decode_pose_array, encode_pose
 from star_msgs_py.qos import qos_for, subscriber_qos
 from star_msgs_py.runtime import contract_publisher, node_main, topic_parameter
+from star_msgs_py.clock_jumps import ClockJump, watch_clock_jumps
 from star_msgs_py.stamps import stamp_to_ns
 from star_msgs_py.tactile_codec import decode_tactile
 from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, RobotVector, pack
@@ -72,11 +76,25 @@ class ExpertNode(Node):
         self.playing: int | None = None
         self.refused: tuple[int, str] | None = None
         self.executing = threading.Event()
+        self._rate = rate
         self.ticker = GridTicker(rate, _STATE, _COMMANDS) if lockstep else None
         if lockstep:
             self._permits = contract_publisher(self, "lockstep/permit")
         else:
             self.create_timer(1.0 / rate, lambda: self._step(self.get_clock().now().nanoseconds))
+        self._clock_jumps = watch_clock_jumps(self, self._on_clock_jump)
+
+    def _on_clock_jump(self, jump: ClockJump) -> str:
+        """A restarted sim may announce an episode with the old one's start stamp: forget the
+        episode, its plan and every observation, so the next status plans afresh."""
+        with self._lock:
+            self._latest.clear()
+            self._episode = self._planned_start = self._expert = self.playing = None
+            self._done_ns = None
+            self.executing.clear()
+            if self.ticker is not None:
+                self.ticker = GridTicker(self._rate, _STATE, _COMMANDS)
+        return "the episode and its plan dropped; the next episode status plans afresh"
 
     def _remember(self, key: str, msg) -> None:
         with self._lock:
