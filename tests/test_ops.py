@@ -38,7 +38,7 @@ def test_health_rows_say_what_is_wrong():
         "e": ("/e", 30.0, Observed(1, 90, wall)),
         "f": ("/f", 30.0, Observed(1, 90, now - 10**7)),
         "g": ("/g", None, Observed(1, 1, None)),
-    }, 3.0, now, True, wall)
+    }, 3.0, now, True)
     assert [r.status for r in rows] == ["missing", "silent", "slow", "stale", "clock", "ok", "ok"]
     assert rows[4].clock == "wall time" and rows[5].clock == "sim time"
     assert rows[5].rate_hz == 30.0 and abs(rows[5].age_s - 0.01) < 1e-9

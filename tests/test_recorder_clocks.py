@@ -35,12 +35,12 @@ def test_the_header_stamp_is_read_from_the_serialized_message():
 def test_mismatch_names_the_streams_the_clocks_and_the_fix():
     wall = time.time_ns()
     line = clock_mismatch(wall, False, {"/sim/a": SIM_STAMP_NS, "/glove/left": wall - 10**8},
-                          wall, 300.0)
+                          300.0)
     assert line.startswith("/sim/a stamped on sim time") and "wall time" in line
     assert "use_sim_time:=true" in line and "/glove/left" not in line and "\n" not in line
-    line = clock_mismatch(SIM_STAMP_NS, True, {"/glove/left": wall}, wall, 300.0)
+    line = clock_mismatch(SIM_STAMP_NS, True, {"/glove/left": wall}, 300.0)
     assert "/glove/left stamped on wall time" in line and "this recorder's sim time" in line
-    assert clock_mismatch(SIM_STAMP_NS, True, {"/sim/a": SIM_STAMP_NS - 10**9}, wall, 300.0) is None
+    assert clock_mismatch(SIM_STAMP_NS, True, {"/sim/a": SIM_STAMP_NS - 10**9}, 300.0) is None
 
 
 def _publish_sim_stamped_pose(ros, node):
@@ -101,3 +101,22 @@ def test_one_switch_puts_the_nodes_on_sim_time(ros, tmp_path):
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+def test_export_of_a_mixed_clock_recording_names_the_cause(tmp_path):
+    """An episode recorded before the check (joint states in sim time, the rest in wall time)
+    fails to export with the clocks and the fix named, not only 'a stream 1.8e12 ms old'."""
+    import pytest
+
+    from synthetic_episodes import START_NS, full_episode_stamps, write_episode
+    from star_teleop.dataset.export import ExportError, export_episode
+    from star_teleop.dataset.settings import ExportSettings
+    from star_teleop.recording.synthetic_traffic import SyntheticRobot
+
+    stamps = full_episode_stamps(1.0)
+    stamps["joint_states"] = [t - START_NS + 5 * 10**9 for t in stamps["joint_states"]]
+    mcap = write_episode(tmp_path / "episodes", SyntheticRobot(seed=0, image_scale=0.1), stamps,
+                         name="mixed")
+    with pytest.raises(ExportError, match=r"stamped on different clocks \(sim time: "
+                                          r"joint_states; wall time: .*use_sim_time:=true"):
+        export_episode(mcap, tmp_path / "dataset", ExportSettings.from_file(), progress=False)

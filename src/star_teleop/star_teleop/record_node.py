@@ -181,7 +181,7 @@ class RecorderNode(Node):
                 stamps[self.recorder.topics[index].name] = stamp
         return clock_mismatch(self.get_clock().now().nanoseconds,
                               bool(self.get_parameter("use_sim_time").value), stamps,
-                              time.time_ns(), self.max_clock_offset_s)
+                              self.max_clock_offset_s)
 
     def _start(self, request, response):
         mismatch = self._clock_mismatch()

@@ -30,6 +30,7 @@ from star_msgs_py.errors import ContractError
 from star_msgs_py.taxels import default_layout
 from star_msgs_py.vectors import HAND_DOF, RobotVector, dim_names, pack
 
+from ..recording.clock_check import stamp_clock
 from ..recording.episode_metadata import EPISODE_RECORD, TOPICS_RECORD, last_record
 from ..recording.recover import episode_files, is_finished
 from . import layout
@@ -42,6 +43,7 @@ from .settings import ExportSettings
 from .sim_origin import SimOrigin
 
 _TACTILE_IMAGE_BATCH = 64
+_CLOCK_SPLIT_NS = 300 * 10**9    # first stamps this far apart: two clocks
 
 
 class ExportError(ValueError):
@@ -145,6 +147,23 @@ class _EpisodeSink:
             h5.create_dataset(layout.source_stamp_key(key), data=values)
 
 
+def clock_hint(stamps: Mapping[str, np.ndarray]) -> str:
+    """Why a gap may be no gap: the streams' first stamps lie on different clocks (sim time
+    next to wall time, a recording made with a node left off sim time); '' if they do not."""
+    firsts = {key: int(values[0]) for key, values in stamps.items()
+              if len(values) and key not in st.LATCHED_STREAMS}
+    if not firsts or max(firsts.values()) - min(firsts.values()) <= _CLOCK_SPLIT_NS:
+        return ""
+    groups = defaultdict(list)
+    for key, first in sorted(firsts.items()):
+        groups[stamp_clock(first)].append(key)
+    parts = "; ".join(f"{clock}: {', '.join(keys[:4])}{' ...' if len(keys) > 4 else ''}"
+                      for clock, keys in sorted(groups.items()))
+    return (f"; the streams are stamped on different clocks ({parts}): record with "
+            f"use_sim_time:=true on every node next to star-sim (STAR_USE_SIM_TIME=1); the "
+            f"recorder now refuses such a start")
+
+
 def _read_stamps(reader, names: dict[str, str]) -> dict[str, np.ndarray]:
     stamps: dict[str, list[int]] = {key: [] for key in names.values()}
     for _, channel, message in reader.iter_messages(topics=list(names), log_time_order=True):
@@ -218,7 +237,7 @@ def export_episode(mcap_path: str | Path, dataset_dir: str | Path,
                 recorded = sorted(c.topic for c in reader.get_summary().channels.values())
                 hint = (f"; read {silent}, the file has {recorded} (a stream recorded under "
                         "another name: --topic KEY=NAME)")
-            raise ExportError(f"{mcap_path}: {exc}{hint}") from exc
+            raise ExportError(f"{mcap_path}: {exc}{hint}{clock_hint(stamps)}") from exc
         status_topic = ((topics or {}).get(st.EPISODE_STATUS) or recorded.get(st.EPISODE_STATUS)
                         or topic(st.EPISODE_STATUS).name)
         try:

@@ -182,7 +182,7 @@ class OpsNode:
         uses_sim_time = bool(clock)
         now = clock[-1] if clock else time.time_ns()
         rows = assess({k: (TOPICS[k].name, TOPICS[k].rate_hz, seen[k]) for k in TOPICS},
-                      seconds, now, uses_sim_time, time.time_ns(), max_age_s=max_age_s)
+                      seconds, now, uses_sim_time, max_age_s=max_age_s)
         for row in rows:
             print(row.row())
         print(summary_line(rows, uses_sim_time))

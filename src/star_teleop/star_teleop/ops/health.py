@@ -47,7 +47,7 @@ class TopicHealth:
 
 
 def assess(observed: Mapping[str, tuple[str, float | None, Observed]], window_s: float,
-           now_ns: int, uses_sim_time: bool, wall_now_ns: int, *, slow_fraction: float = 0.8,
+           now_ns: int, uses_sim_time: bool, *, slow_fraction: float = 0.8,
            max_age_s: float = 1.0, max_clock_offset_s: float = 300.0) -> list[TopicHealth]:
     """One :class:`TopicHealth` per contract key (``key -> (topic name, contract rate,
     Observed)``), in the given order."""
@@ -59,7 +59,7 @@ def assess(observed: Mapping[str, tuple[str, float | None, Observed]], window_s:
         if seen.newest_stamp_ns is not None:
             age = (now_ns - seen.newest_stamp_ns) / 1e9
             clock = (mine if abs(age) <= max_clock_offset_s
-                     else stamp_clock(seen.newest_stamp_ns, wall_now_ns))
+                     else stamp_clock(seen.newest_stamp_ns))
         if seen.publishers == 0:
             status = "missing"
         elif seen.count == 0:

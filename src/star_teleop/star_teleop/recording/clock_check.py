@@ -5,8 +5,8 @@ node left on wall time stamps in seconds since 1970; an episode that mixes them 
 and fails only at export (a stream "1.8e12 ms old"). So at ``start_episode`` the recorder
 compares the header stamp of each live stream's newest message with its own clock: a stream
 more than ``max_offset_s`` away is on another clock, and the start is refused with the fix,
-one line. Which clock a stamp is on is told apart by distance to the wall clock: within a day
-of it, wall time; otherwise sim time (or an unsynchronised machine).
+one line. Which clock a stamp is on is told apart by its size: wall time counts from 1970
+(any stamp after 2001 is one), sim time from the sim's start.
 
 The stamp is read from the serialized message without deserializing it: every stamped
 contract type begins with ``std_msgs/Header``, whose ``stamp`` (int32 sec, uint32 nanosec) is
@@ -17,7 +17,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Mapping
 
-WALL_WINDOW_NS = 86_400 * 10**9          # a stamp this close to the wall clock is wall time
+WALL_EPOCH_NS = 10**18                   # 2001-09-09 in wall time; 31 years of sim time
 SIM_TIME_FIX = "use_sim_time:=true"
 
 
@@ -36,13 +36,13 @@ def clock_name(uses_sim_time: bool) -> str:
     return "sim time" if uses_sim_time else "wall time"
 
 
-def stamp_clock(stamp_ns: int, wall_now_ns: int) -> str:
-    """Which clock a stamp looks like it is on."""
-    return "wall time" if abs(wall_now_ns - stamp_ns) <= WALL_WINDOW_NS else "sim time"
+def stamp_clock(stamp_ns: int) -> str:
+    """Which clock a stamp is on: ``"wall time"`` or ``"sim time"``."""
+    return "wall time" if stamp_ns >= WALL_EPOCH_NS else "sim time"
 
 
 def clock_mismatch(now_ns: int, uses_sim_time: bool, stamps: Mapping[str, int],
-                   wall_now_ns: int, max_offset_s: float) -> str | None:
+                   max_offset_s: float) -> str | None:
     """One line saying which streams (topic -> newest header stamp) are stamped on another
     clock than the recorder's (``now_ns``, sim time if ``uses_sim_time``) and how to fix it;
     None when every stream is within ``max_offset_s`` of it."""
@@ -51,7 +51,7 @@ def clock_mismatch(now_ns: int, uses_sim_time: bool, stamps: Mapping[str, int],
     if not off:
         return None
     mine = clock_name(uses_sim_time)
-    theirs = sorted({stamp_clock(stamp, wall_now_ns) for stamp in off.values()})
+    theirs = sorted({stamp_clock(stamp) for stamp in off.values()})
     worst = max(abs(now_ns - stamp) for stamp in off.values()) / 1e9
     shown = ", ".join(sorted(off)[:4]) + (f" and {len(off) - 4} more" if len(off) > 4 else "")
     if uses_sim_time:
