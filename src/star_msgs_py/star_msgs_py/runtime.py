@@ -226,13 +226,12 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
     from rclpy.signals import SignalHandlerOptions
 
     from .cli import debug_enabled, report_user_error, user_error_types
+    from .params_files import help_text
     from .stop_signals import StopRequested, StopSignals
 
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
     own_args = argv[:len(argv) - len(ros_args)]
-    from .params_files import help_text
-
     epilog = ("ROS parameters and remappings go after --ros-args, e.g. --ros-args -p "
               f"use_sim_time:=true ({SIM_TIME_ENV}=1 sets it on every star-* node but star-sim)")
     listing = help_text(params) if params else ""
