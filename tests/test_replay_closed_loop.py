@@ -106,8 +106,9 @@ def test_the_replayed_demonstration_commands_what_was_recorded(tmp_path):
     replayed_t, replayed = frames(tmp_path / "replayed_dataset")
     # Each replayed frame against the recorded frame nearest in time since episode start (the
     # free-running recording's 30 Hz grid has its own phase), from the first chunk's use on
-    # (lockstep latency 0.1 s: nothing is commanded before).
-    i = np.flatnonzero(replayed_t >= 0.15e9)
+    # (lockstep latency 0.1 s: nothing is commanded before) to the recording's last frame (the
+    # replay's recorder also keeps what the sim sent after the trial's end, until its stop).
+    i = np.flatnonzero((replayed_t >= 0.15e9) & (replayed_t <= recorded_t[-1] + 1e9 / 60))
     j = np.abs(recorded_t[None, :] - replayed_t[i, None]).argmin(axis=1)
     assert len(i) > 0.8 * (trial.seconds - 0.15) * 30
     assert np.all(np.abs(recorded_t[j] - replayed_t[i]) <= 1e9 / 60)

@@ -41,6 +41,8 @@ class MessageTaker:
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
         self.callback_errors = 0
+        self._cycles = 0                  # wait + drain passes completed
+        self._cycle_done = threading.Condition()
 
     def subscribe(self, msg_type, topic: str, qos, callback: MessageCallback, *, raw: bool = False):
         """A subscription whose messages go to ``callback(message, info)``; returns it."""
@@ -55,6 +57,19 @@ class MessageTaker:
                                         daemon=True)
         self._thread.start()
         return self
+
+    def drain(self, timeout_s: float = 2.0) -> bool:
+        """Return once every message delivered before this call has been taken (a full wait and
+        drain pass has run since), so a caller that acts next (stops an episode) misses none;
+        False if the loop did not get there within ``timeout_s``."""
+        if self._thread is None or not self._thread.is_alive():
+            return True
+        with self._cycle_done:
+            target = self._cycles + 2
+        self._wake.trigger()
+        with self._cycle_done:
+            return self._cycle_done.wait_for(
+                lambda: self._cycles >= target or not self._thread.is_alive(), timeout_s)
 
     def stop(self) -> None:
         self._stopping.set()
@@ -99,6 +114,9 @@ class MessageTaker:
                                         f"{type(exc).__name__} in the callback of "
                                         f"{handle.get_topic_name()}: {exc}",
                                         throttle_duration_sec=2.0)
+                    with self._cycle_done:
+                        self._cycles += 1
+                        self._cycle_done.notify_all()
         except Exception as exc:       # the context shut down under us
             if self._context.ok() and not self._stopping.is_set():
                 self.error = exc

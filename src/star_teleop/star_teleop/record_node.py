@@ -210,6 +210,9 @@ class RecorderNode(Node):
 
     def _finish(self, response, *, discard: bool):
         now = self.get_clock().now().nanoseconds
+        if self._taker is not None and not self._taker.drain():
+            self.get_logger().warning("the stream taker did not drain within 2 s: messages "
+                                      "delivered just before this request may be missing")
         try:
             result = (self.recorder.discard(now) if discard
                       else self.recorder.stop(now, info=self._info()))
