@@ -69,6 +69,22 @@ def test_infer_with_an_unknown_config_key(checkpoint, tmp_path):
     assert_one_line(result, "star_policy infer", str(config), "no_such_key")
 
 
+def test_train_with_an_unknown_recipe_key(tmp_path):
+    recipe = tmp_path / "recipe.yaml"
+    recipe.write_text("run:\n  stepz: 3\n")
+    result = run_script("star-train", "--dataset", str(tmp_path), "--output",
+                        str(tmp_path / "run"), "--config", str(recipe))
+    assert_one_line(result, "star-train", str(recipe), "run.stepz")
+
+
+def test_sim_with_an_unknown_config_key(tmp_path):
+    config = tmp_path / "sim.yaml"
+    text = (Path(__file__).resolve().parents[1] / "config" / "sim.yaml").read_text()
+    config.write_text(text.replace("\nrender:\n", "\nrender:\n  no_such_key: 1\n", 1))
+    result = run_script("star-sim", "--ros-args", "-p", f"config_file:={config}")
+    assert_one_line(result, "star_sim_bridge sim", str(config), "no_such_key")
+
+
 def test_sim_with_an_unknown_task():
     result = run_script("star-sim", "--ros-args", "-p", "task:=no_such_task")
     assert_one_line(result, "star_sim_bridge sim", "no_such_task", "earbud_flipping")

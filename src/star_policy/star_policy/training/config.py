@@ -144,7 +144,10 @@ def load_train_config(name_or_path: str | Path) -> TrainConfig:
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping at the top level")
     data.setdefault("name", path.stem)
-    return TrainConfig.from_dict(data)
+    try:
+        return TrainConfig.from_dict(data)
+    except ConfigError as exc:                  # name the file the bad key is in
+        raise ConfigError(f"{path}: {exc}") from exc
 
 
 def _reject_unknown(data: dict, known: set[str], where: str) -> None:
