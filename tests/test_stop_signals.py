@@ -209,3 +209,19 @@ def test_the_handlers_before_are_restored_when_a_main_returns():
     assert all(signal.getsignal(sig) == stop._handle for sig in SIGNALS)
     stop.finished()
     assert {sig: signal.getsignal(sig) for sig in SIGNALS} == before
+
+
+def test_star_collect_stopped_mid_episode_seals_it(scripts, tmp_path):
+    """A batch command with nodes inside (sim, expert, recorder in one process): SIGTERM while
+    an episode records ends it with status 143 and the episode's MCAP sealed."""
+    out = tmp_path / "collect"
+    collect = scripts("star-collect", "--output", str(out), "--episodes", "2", "--task",
+                      "postcard_retrieval", "--render-size", "64")
+    deadline = time.monotonic() + 180.0
+    while not list(out.glob("episodes/*/*.mcap")):
+        assert collect.proc.poll() is None and time.monotonic() < deadline, collect.stderr()
+        time.sleep(0.2)
+    assert collect.stop(signal.SIGTERM) == 128 + signal.SIGTERM, collect.stderr()
+    assert "star-collect: stopped by SIGTERM" in collect.stderr()
+    files = list(out.glob("episodes/*/*.mcap"))
+    assert files and all(is_finished(f) for f in files), collect.stderr()
