@@ -14,8 +14,9 @@ TensorBoard, a loss-curve PNG and a progress bar.
                              train_state.{safetensors,json}
     <run>/tactile_encoder.safetensors                  the newest checkpoint's encoder
 
-The recipe uses the policy recipe's file format (config.py); ``model.ablation``,
-``data.normalization``, ``data.augment`` and ``optimizer.ema_decay`` have no meaning here.
+One process only (the policy trainer is the one that runs under torchrun). The recipe uses the
+policy recipe's file format (config.py); ``model.ablation``, ``data.normalization``,
+``data.augment``, ``optimizer.ema_decay`` and ``run.parallel`` have no meaning here.
 """
 from __future__ import annotations
 
@@ -53,6 +54,9 @@ class VTPTrainer:
     def __init__(self, config: TrainConfig, dataset_dir: str | Path, run_dir: str | Path, *,
                  resume: bool = False, progress: bool = False,
                  log: Callable[[str], None] = print):
+        if int(os.environ.get("WORLD_SIZE", "1")) > 1:
+            raise ValueError("--stage vtp runs in one process (not under torchrun with "
+                             "several processes)")
         if config.model.ablation is not None:
             raise ConfigError(f"VTP recipe {config.name!r}: model.ablation has no meaning for VTP")
         self.config, self.run_dir, self.log, self.progress = config, Path(run_dir), log, progress
