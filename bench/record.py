@@ -10,6 +10,7 @@ fsync at close) against the raw ``mcap`` writer (same chunk size, fsync at close
     source scripts/env.sh && python bench/record.py --duration 60
     python bench/record.py --duration 45 --busy 2       # a busy robot: two busy-loop processes
     python bench/record.py --stream-executor node       # rclpy's executor takes the streams
+    python bench/record.py --buffered                   # writes through the page cache
 
 ``--busy N`` runs N busy-loop processes on the machine's cores for the whole episode (a robot
 whose other work takes the CPU); the recorder must then still lose nothing it was delivered.
@@ -120,6 +121,8 @@ def main() -> None:
                         help="busy-loop processes running during the episode")
     parser.add_argument("--stream-executor", default="taker", choices=("taker", "node"),
                         help="the recorder's stream_executor parameter")
+    parser.add_argument("--buffered", action="store_true",
+                        help="the recorder writes through the page cache (direct_io:=false)")
     parser.add_argument("--no-throughput", action="store_true",
                         help="skip the write-path comparison against the raw mcap writer")
     args = parser.parse_args()
@@ -146,7 +149,8 @@ def main() -> None:
     recorder = subprocess.Popen(
         [sys.executable, "-m", "star_teleop.record_node", "--ros-args", "-p",
          f"output_dir:={work}", "-p", "min_free_space_mb:=0.0", "-p", "task:=bench",
-         "-p", f"stream_executor:={args.stream_executor}"],
+         "-p", f"stream_executor:={args.stream_executor}",
+         "-p", f"direct_io:={'false' if args.buffered else 'true'}"],
         stdout=subprocess.DEVNULL, stderr=open(work / "recorder.log", "w"),
         env=dict(os.environ, ROS_LOG_DIR=str(work)))
     context = rclpy.Context()
@@ -202,7 +206,8 @@ def main() -> None:
     file_mb = path.stat().st_size / MB
     profile = Path(args.dds_profile).name if args.dds_profile else "Fast DDS default transports"
     print_table(f"recorder under full contract load, {args.duration:.0f} s, Fast DDS localhost "
-                f"({profile}), stream_executor {args.stream_executor}, {args.busy} busy loops",
+                f"({profile}), stream_executor {args.stream_executor}, "
+                f"{'buffered' if args.buffered else 'O_DIRECT'} writes, {args.busy} busy loops",
                 ["topic", "Hz", "published", "delivered", "written", "dropped in recorder",
                  "DDS gaps"], rows)
 

@@ -34,6 +34,9 @@ recorder:
   fsync: false                       # also fsync at every flush (power-loss safety, costs I/O)
   chunk_crc: false                   # CRC32 per chunk (rosbag2's default is off): lets recover
                                      # detect corrupt chunks; ~10% of a core at full camera load
+  direct_io: true                    # write past the page cache (O_DIRECT) where the file
+                                     # system allows it: the kernel's page-cache copy cost
+                                     # ~2.5 CPU ms per MB here; false: ordinary buffered writes
   queue_max_mb: 1024.0               # bounded hand-off to the writer thread (~6 s of full load)
   subscription_depth: 100            # DDS history per topic: ~3 s of camera frames of slack
   min_free_space_mb: 1024.0          # refuse to start an episode below this much free disk

@@ -68,6 +68,7 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
         "max_clock_offset_s": "refuse a start while a stream is stamped this far off the "
                               "node's clock (<= 0: no check)",
         "stream_executor": "taker: the recorder's own wait set (less CPU); node: rclpy's executor",
+        "direct_io": "write the episode file past the page cache (O_DIRECT) where possible",
     },
     "infer": {
         "checkpoint": "checkpoint directory made by star-train (or set replay_dataset)",
@@ -90,7 +91,7 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
     },
 }
 GENERIC = {"use_sim_time": "follow /clock (sim time) instead of the wall clock",
-           "services.queue_depth": "requests a service queues before refusing more"}
+           "services.queue_depth": "requests a service holds while answering one (a burst up to it is answered)"}
 BUILTIN = {"start_type_description_service"}      # rclpy's own, read-only
 REQUIRED_DEFAULTS = {"infer": {"checkpoint": ""}, "replay": {"motion": ""}}
 HEADER = ("Parameters of `star-{exe}` (node {node}) and their defaults, written by\n"

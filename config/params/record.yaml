@@ -7,6 +7,7 @@ recorder:
     chunk_size_mb: 4.0                               # MCAP chunk size
     compression: none                                # MCAP chunk compression: none, lz4 or zstd
     config_file: ''                                  # recorder.yaml to read ('': config/recorder.yaml)
+    direct_io: true                                  # write the episode file past the page cache (O_DIRECT) where possible
     episode_prefix: ''                               # episode directory name prefix ('': the task)
     flush_period_s: 0.5                              # a chunk goes to the OS at least this often (crash loss bound)
     fsync: false                                     # also fsync each flushed chunk (survives power loss)
@@ -15,7 +16,7 @@ recorder:
     operator: ''                                     # operator name written into each episode
     output_dir: ~/star_episodes                      # directory the episodes are written to
     queue_max_mb: 1024.0                             # writer queue bound; beyond it messages are dropped and counted
-    services.queue_depth: 100                        # requests a service queues before refusing more
+    services.queue_depth: 100                        # requests a service holds while answering one (a burst up to it is answered)
     services.recorder.discard: /recorder/discard_episode # service name of contract service recorder.discard
     services.recorder.start: /recorder/start_episode # service name of contract service recorder.start
     services.recorder.stop: /recorder/stop_episode   # service name of contract service recorder.stop

@@ -10,7 +10,7 @@ star_sim:
     render_height: 224                               # camera height in pixels (0: native)
     render_width: 224                                # camera width in pixels (0: native)
     seed: 0                                          # episode seed (takes effect at the next /sim/reset)
-    services.queue_depth: 100                        # requests a service queues before refusing more
+    services.queue_depth: 100                        # requests a service holds while answering one (a burst up to it is answered)
     services.sim.reset: /sim/reset                   # service name of contract service sim.reset
     tactile_noise: true                              # add the tactile sensor noise model
     task: earbud_flipping                            # task of config/tasks (takes effect at the next /sim/reset)

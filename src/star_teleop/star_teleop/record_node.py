@@ -66,7 +66,7 @@ class RecorderNode(Node):
         overrides = {name: self.declare_parameter(name, getattr(base, name)).value
                      for name in ("output_dir", "episode_prefix", "compression", "chunk_size_mb",
                                   "flush_period_s", "fsync", "chunk_crc", "queue_max_mb",
-                                  "min_free_space_mb")}
+                                  "min_free_space_mb", "direct_io")}
         self.settings = base.with_overrides(**overrides)
         self.declare_parameter("task", "")
         self.declare_parameter("operator", "")

@@ -2,8 +2,9 @@
 
 The bag directory is ``<output_dir>/<name>/`` holding ``<name>_0.mcap`` (the name rosbag2's
 sequential writer gives the first file, which ``ros2 bag reindex`` expects) and, once the file
-is closed, rosbag2's ``metadata.yaml``. Write errors propagate as ``OSError``; the caller then
-abandons the writer and seals the file (``recover.seal``).
+is closed, rosbag2's ``metadata.yaml``. The file is written past the page cache (``O_DIRECT``,
+:mod:`.direct_file`) where the file system allows it. Write errors propagate as ``OSError``;
+the caller then abandons the writer and seals the file (``recover.seal``).
 """
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from pathlib import Path
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
 from . import rosbag2_format as rb
+from .direct_file import DirectFile, open_episode_file
 from .message_definitions import SCHEMA_ENCODING, MessageDefinition
 
 LIBRARY = f"star_teleop-recorder/0.1.0 ({LIBRARY_IDENTIFIER})"
@@ -60,11 +62,13 @@ class EpisodeWriter:
     """Schemas, channels (with rosbag2 metadata), messages and metadata records of one bag file."""
 
     def __init__(self, path: Path, *, compression: str = "none", chunk_size: int = 4 << 20,
-                 fsync: bool = False, chunk_crc: bool = False) -> None:
+                 fsync: bool = False, chunk_crc: bool = False, direct_io: bool = True) -> None:
         self.path = Path(path)
         self.compression = compression
         self._fsync = fsync
-        self._file = open(self.path, "xb")  # never overwrite an existing episode
+        # Never an existing episode; past the page cache where the file system allows it.
+        self._file = open_episode_file(self.path, direct_io)
+        self.direct_io = isinstance(self._file, DirectFile)
         self._mcap = Writer(self._file, chunk_size=chunk_size,
                             compression=COMPRESSION_TYPES[compression], enable_crcs=chunk_crc)
         self._mcap.start(profile=rb.PROFILE, library=LIBRARY)
@@ -142,6 +146,9 @@ class EpisodeWriter:
 
     def abandon(self) -> None:
         """Drop the writer after a write error; the file stays as the OS has it."""
+        if isinstance(self._file, DirectFile):
+            self._file.abandon()    # the unwritten tail is gone; seal() cuts the file there
+            return
         try:
             self._file.close()
         except OSError:

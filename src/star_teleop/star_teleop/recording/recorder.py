@@ -204,7 +204,8 @@ class EpisodeRecorder:
                                        compression=self.settings.compression,
                                        chunk_size=int(self.settings.chunk_size_mb * MB),
                                        fsync=self.settings.fsync,
-                                       chunk_crc=self.settings.chunk_crc)
+                                       chunk_crc=self.settings.chunk_crc,
+                                       direct_io=self.settings.direct_io)
                 writer.add_metadata(EPISODE_RECORD, episode_record(name, info, OUTCOME_RECORDING,
                                                                    start_ns=now_ns))
                 writer.add_metadata(TOPICS_RECORD, {t.key: t.name for t in self.topics if t.key})

@@ -24,6 +24,7 @@ class RecorderSettings:
     flush_period_s: float = 0.5
     fsync: bool = False
     chunk_crc: bool = False
+    direct_io: bool = True
     queue_max_mb: float = 1024.0
     subscription_depth: int = 100
     min_free_space_mb: float = 1024.0
