@@ -25,7 +25,9 @@ limits:
   max_ee_step_m: 0.02           # per tick and arm: 0.6 m/s at 30 Hz
   max_ee_step_rad: 0.1          # per tick and arm: ~170 deg/s
   max_joint_step_rad: 0.15      # per tick and hand joint: 4.5 rad/s
-  max_chunk_offset_m: 0.5       # EE target farther than this from the current EE: refuse
+  max_chunk_offset_m: 1.0       # EE target farther than this from the current EE: refuse
+                                # (the step limit allows 1.0 m over a 50-step chunk; at 0.5 a
+                                # demonstrated hand-over reach, 0.52 m in 1.7 s, was refused)
   max_chunk_joint_offset_rad: 3.2
 # Lockstep evaluation (star-eval --lockstep, its default): the sim waits for this node's permits
 # on /star/lockstep/permit, so a trial's outcome does not depend on this computer's speed.

@@ -135,7 +135,7 @@ def test_bad_chunks_are_named():
     bad = good.copy()
     bad[3, 2] = np.nan
     assert "NaN" in chunk_problem(bad, LIMITS)
-    far = relative_chunk(0.02)                      # 0.98 m by the last step
+    far = relative_chunk(0.025)                     # 1.23 m by the last step
     assert "left EE offset" in chunk_problem(far, LIMITS)
     zero_quat = good.copy()
     zero_quat[:, 10:14] = 0.0
@@ -144,6 +144,13 @@ def test_bad_chunks_are_named():
     padded[0, 40] = 1.0
     assert "padding" in chunk_problem(padded, LIMITS)
     assert "hand joint" in chunk_problem(relative_chunk(joints=4.0), LIMITS)
+
+
+def test_the_chunk_bound_admits_what_the_step_limit_can_execute():
+    # A demonstrated hand-over reach (0.52 m within one chunk) was refused at a 0.5 m bound:
+    # every chunk the per-tick limit could play out in full is an action of this robot.
+    assert LIMITS.max_chunk_offset_m >= LIMITS.max_ee_step_m * 49
+    assert chunk_problem(relative_chunk(LIMITS.max_ee_step_m), LIMITS) is None   # 0.98 m
 
 
 def test_step_limiter_bounds_every_tick():

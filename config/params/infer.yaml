@@ -13,7 +13,7 @@ star_policy:
     inference.num_threads: 0                         # torch intra-op threads; 0: every core but one (2 cores: 1, which
     inference.seed: -1                               # noise seed per chunk: -1 random; >= 0 seed + chunk count (reproducible)
     limits.max_chunk_joint_offset_rad: 3.2           # hand joint target farther than this from the current joint: refuse the chunk
-    limits.max_chunk_offset_m: 0.5                   # EE target farther than this from the current EE: refuse
+    limits.max_chunk_offset_m: 1.0                   # EE target farther than this from the current EE: refuse
     limits.max_ee_step_m: 0.02                       # per tick and arm: 0.6 m/s at 30 Hz
     limits.max_ee_step_rad: 0.1                      # per tick and arm: ~170 deg/s
     limits.max_joint_step_rad: 0.15                  # per tick and hand joint: 4.5 rad/s

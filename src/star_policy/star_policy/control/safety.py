@@ -25,7 +25,8 @@ class SafetyLimits:
     max_ee_step_m: float = 0.02           # per tick (0.6 m/s at 30 Hz)
     max_ee_step_rad: float = 0.1          # per tick (~170 deg/s at 30 Hz)
     max_joint_step_rad: float = 0.15      # per tick and hand joint (4.5 rad/s at 30 Hz)
-    max_chunk_offset_m: float = 0.5       # how far a chunk may reach from the current EE position
+    max_chunk_offset_m: float = 1.0       # how far a chunk may reach from the current EE position
+                                          # (what the step limit allows over a 50-step chunk)
     max_chunk_joint_offset_rad: float = 3.2
 
 
