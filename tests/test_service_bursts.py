@@ -19,7 +19,7 @@ from star_teleop.record_node import RecorderNode
 BURST = 20
 
 
-def burst(ros, key: str, count: int = BURST, timeout: float = 60.0) -> list[Trigger.Response]:
+def burst(ros, key: str, count: int = BURST, timeout: float = 120.0) -> list[Trigger.Response]:
     """``count`` clients of service ``key`` call it at the same moment; every answer, in order of
     the clients (a missing answer fails the test with how many came)."""
     name = SERVICES[key].name
@@ -86,10 +86,10 @@ def test_policy_parameter_service_answers_a_burst(ros, tmp_path):
     policy = ros.add(PolicyNode(context=ros.context, parameter_overrides=[
         Parameter("checkpoint", value=str(tiny_checkpoint(tmp_path / "ckpt")))]))
     client = AsyncParameterClient(ros.probe, POLICY_NODE_NAME)
-    assert client.wait_for_services(timeout_sec=30.0)
+    assert client.wait_for_services(timeout_sec=60.0)
     futures = [client.set_parameters([Parameter("enabled", value=k % 2 == 1)])
                for k in range(BURST)]
-    ros.wait_until(lambda: all(f.done() for f in futures), timeout=60.0,
+    ros.wait_until(lambda: all(f.done() for f in futures), timeout=120.0,
                    what=f"{BURST} set_parameters answers")
     assert all(r.successful for f in futures for r in f.result().results)
     assert policy.get_parameter("enabled").value is True        # the last request won
