@@ -31,6 +31,7 @@ class DirectFile:
         self._view = memoryview(self._buffer)
         self._fill = 0                            # bytes in the buffer, from self._start on
         self._start = 0                           # file offset of the buffer (block-aligned)
+        self._dirty = False                       # written to since the last flush
         self.closed = False
 
     def tell(self) -> int:
@@ -50,6 +51,7 @@ class DirectFile:
             self._view[self._fill:self._fill + n] = source[done:done + n]
             self._fill += n
             done += n
+            self._dirty = True
             if self._fill == BUFFER:
                 self._write_blocks()
         return len(source)
@@ -66,13 +68,17 @@ class DirectFile:
 
     def flush(self) -> None:
         """Everything written so far into the file (its exact length), without waiting for
-        the disk to make it durable (``os.fsync(fileno())`` does that)."""
+        the disk to make it durable (``os.fsync(fileno())`` does that); nothing to do when
+        nothing was written since the last flush (the file is not touched after an fsync)."""
+        if not self._dirty:
+            return
         self._write_blocks()
         if self._fill:
             padded = self._fill + (-self._fill) % BLOCK
             self._view[self._fill:padded] = bytes(padded - self._fill)
             _pwrite_all(self._fd, self._view[:padded], self._start)
         os.ftruncate(self._fd, self._start + self._fill)
+        self._dirty = False
 
     def close(self) -> None:
         if self.closed:
