@@ -1,0 +1,200 @@
+"""Single-seed overfit check: demonstrations of one scene, a short training, closed loop on that
+scene. A policy trained on one seed must solve that seed; if it does not, something between the
+data and the commands is broken (the data path itself is proven exact by replay mode).
+
+Steps, each through the stack's own commands (subprocesses):
+
+1. ``star-collect --task T --seed S --episodes 1 --variation-seed v`` for v = 0..N-1: N expert
+   demonstrations of the same scene, differing only by the expert's seeded per-episode variation
+   (timing, approach offsets, grasp points); ``star-export`` merges their recordings into one
+   dataset (one variation: that collection's dataset).
+2. Reference in the same run: ``star-eval --replay DATASET --task T --seed S`` (the recorded
+   chunks of the seed's first demonstration through the policy node, lockstep): what a perfect
+   policy reaches through the same chunk execution.
+3. ``star-train --dataset DATASET --config RECIPE`` (default config/training/overfit.yaml).
+4. Offline chunk error on the training frames (``star_policy.evaluation.offline``): every
+   ``--every``-th frame of every demonstration, sampled with a seeded noise per frame; EE position
+   (mm), rotation (deg) and hand joints (rad) against the recorded actions over the first 10
+   steps (what the node executes before it replans) and the whole chunk; holding the current
+   state gives the scale.
+5. ``star-eval --checkpoint RUN/checkpoints/last --task T --seed S --episodes 1`` (lockstep),
+   once per noise seed (``--trials``), for 1.5x the longest demonstration or until success.
+
+    python bench/overfit.py [--task earbud_flipping] [--seed 0] [--variations 4]
+                            [--recipe overfit] [--steps N] [--trials 3] [--out out/bench/overfit]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import print_table  # noqa: E402
+
+
+def run(cmd: list[str], log_path: Path) -> float:
+    """Run one command of the stack, its output to ``log_path``; its wall time (s)."""
+    print(f"[overfit] $ {' '.join(cmd)}", flush=True)
+    start = time.monotonic()
+    with open(log_path, "w", encoding="utf-8") as log:
+        done = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, text=True)
+    wall = time.monotonic() - start
+    if done.returncode != 0:
+        tail = log_path.read_text(encoding="utf-8", errors="replace")[-3000:]
+        raise RuntimeError(f"{cmd[0]} failed ({done.returncode}) after {wall:.0f} s; "
+                           f"{log_path}:\n{tail}")
+    return wall
+
+
+def collect(out: Path, args) -> tuple[Path, list[dict], float]:
+    """N demonstrations of the seed; (dataset, their collect.json entries, wall s)."""
+    wall, entries = 0.0, []
+    for v in range(args.variations):
+        target = out / "collect" / f"variation_{v}"
+        wall += run(["star-collect", "--output", str(target), "--task", args.task,
+                     "--episodes", "1", "--seed", str(args.seed), "--variation-seed", str(v),
+                     "--render-size", str(args.render_size), "--overwrite",
+                     *(["--fast"] if args.fast else [])], out / f"collect_{v}.log")
+        report = json.loads((target / "collect.json").read_text(encoding="utf-8"))
+        entries += [{**e, "variation_seed": v} for e in report["episodes"]]
+    if args.variations == 1:
+        return out / "collect" / "variation_0" / "dataset", entries, wall
+    dataset = out / "dataset"
+    episodes = [str(out / "collect" / f"variation_{v}" / "episodes")
+                for v in range(args.variations)]
+    wall += run(["star-export", *episodes, "-o", str(dataset), "--overwrite", "--no-progress"],
+                out / "export.log")
+    return dataset, entries, wall
+
+
+def closed_loop(command: list[str], report: Path, log: Path) -> tuple[dict, float]:
+    wall = run([*command, "--report", str(report)], log)
+    return json.loads(report.read_text(encoding="utf-8")), wall
+
+
+def offline_errors(checkpoint: Path, dataset: Path, every: int) -> dict:
+    """Chunk errors of the checkpoint on every ``every``-th training frame (seeded noise)."""
+    import torch
+
+    from star_policy.evaluation.offline import offline_chunk_errors
+    from star_policy.model.policy import VTLAPolicy
+    from star_policy.training.data import ChunkDataset
+
+    torch.set_num_threads(1)
+    policy = VTLAPolicy.from_checkpoint(checkpoint)
+    data = ChunkDataset(dataset, policy.model.cfg, policy.builder.prompt.tokenizer,
+                        policy.norm_stats)
+
+    def infer(index: int):
+        o = data.raw_observation(index)
+        return policy.infer(o.images, o.tactile_images, o.state, o.instruction, seed=index)
+
+    start = time.monotonic()
+    errors = offline_chunk_errors(infer, data, range(0, len(data), every), steps=(10, None))
+    errors["wall_s"] = time.monotonic() - start
+    return errors
+
+
+def error_cells(errors) -> str:
+    return f"{errors.position_mm:.1f} mm, {errors.rotation_deg:.1f} deg, {errors.hand_rad:.3f} rad"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--task", default="earbud_flipping")
+    parser.add_argument("--seed", type=int, default=0, help="the scene seed")
+    parser.add_argument("--variations", type=int, default=4,
+                        help="demonstrations (expert variation seeds 0..N-1)")
+    parser.add_argument("--recipe", default="overfit", help="star-train --config")
+    parser.add_argument("--steps", type=int, help="star-train --steps (default: the recipe's)")
+    parser.add_argument("--trials", type=int, default=3, help="closed-loop trials (noise seeds)")
+    parser.add_argument("--every", type=int, default=5, help="offline error: every n-th frame")
+    parser.add_argument("--render-size", type=int, default=64, help="camera images, square")
+    parser.add_argument("--fast", action="store_true", help="star-collect --fast")
+    parser.add_argument("--out", type=Path, default=Path("out/bench/overfit"))
+    parser.add_argument("--reuse-data", action="store_true",
+                        help="keep an earlier run's demonstrations in --out (skip step 1)")
+    args = parser.parse_args()
+    out = args.out
+    if out.exists() and not args.reuse_data:
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+    begin = time.monotonic()
+    result: dict = {"task": args.task, "seed": args.seed, "recipe": args.recipe}
+
+    data_file = out / "demonstrations.json"
+    if args.reuse_data and data_file.is_file():
+        saved = json.loads(data_file.read_text(encoding="utf-8"))
+        dataset, demos, collect_s = Path(saved["dataset"]), saved["episodes"], 0.0
+    else:
+        dataset, demos, collect_s = collect(out, args)
+        data_file.write_text(json.dumps({"dataset": str(dataset), "episodes": demos,
+                                         "wall_s": collect_s}, indent=1) + "\n")
+    result.update(dataset=str(dataset), demonstrations=demos, collect_wall_s=collect_s)
+    print(f"[overfit] {len(demos)} demonstrations of {args.task} seed {args.seed}: "
+          f"{[d['sequence'] for d in demos]}, {collect_s:.0f} s", flush=True)
+
+    eval_common = ["--task", args.task, "--seed", str(args.seed), "--episodes", "1",
+                   "--render-size", str(args.render_size)]
+    replay, replay_s = closed_loop(["star-eval", "--replay", str(dataset), *eval_common],
+                                   out / "replay.json", out / "replay.log")
+    result.update(replay=replay, replay_wall_s=replay_s)
+
+    run_dir = out / "run"
+    shutil.rmtree(run_dir, ignore_errors=True)
+    train_s = run(["star-train", "--dataset", str(dataset), "--output", str(run_dir),
+                   "--config", args.recipe, *(["--steps", str(args.steps)] if args.steps else [])],
+                  out / "train.log")
+    metrics = [json.loads(line) for line in
+               (run_dir / "metrics.jsonl").read_text(encoding="utf-8").splitlines()]
+    checkpoint = run_dir / "checkpoints" / "last"
+    result.update(train_wall_s=train_s, train_steps=metrics[-1]["step"],
+                  final_loss=metrics[-1]["loss"])
+
+    errors = offline_errors(checkpoint, dataset, args.every)
+    result["offline"] = {who: {str(k): e.as_dict() for k, e in errors[who].items()}
+                         for who in ("policy", "hold")}
+
+    seconds = 1.5 * max(d["sim_s"] for d in demos)
+    trials, eval_s = [], 0.0
+    for noise in range(args.trials):
+        report, wall = closed_loop(
+            ["star-eval", "--checkpoint", str(checkpoint), *eval_common, "--seconds",
+             f"{seconds:.1f}", "--noise-seed", str(noise)],
+            out / f"eval_noise{noise}.json", out / f"eval_noise{noise}.log")
+        trials.append(report["trials"][0])
+        eval_s += wall
+    result.update(trials=trials, eval_wall_s=eval_s, wall_s=time.monotonic() - begin)
+    (out / "overfit.json").write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
+
+    wins = sum(t["success"] for t in trials)
+    tcr = sum(t["task_completion_rate"] for t in trials) / len(trials)
+    ref = replay["trials"][0]
+    print_table(
+        f"Single-seed overfit: {args.task} seed {args.seed}, {len(demos)} demonstrations "
+        f"({sum(d.get('frames', 0) for d in demos)} frames), recipe {args.recipe}; chunk errors "
+        "on the training frames (EE position, rotation, hand joints)",
+        ["policy", "closed loop (lockstep)", "SR", "TCR", "chunk error, first 10 steps",
+         "chunk error, 50 steps", "wall"],
+        [["replay of the recorded chunks (reference)", ref["sequence"],
+          f"{replay['success_rate']:.2f}", f"{replay['task_completion_rate']:.2f}", "0 (recorded)",
+          "0 (recorded)", f"{replay_s:.0f} s"],
+         [f"trained ({result['train_steps']} steps, loss {result['final_loss']:.3g})",
+          " ".join(t["sequence"] for t in trials), f"{wins}/{len(trials)}", f"{tcr:.2f}",
+          error_cells(errors["policy"][10]), error_cells(errors["policy"]["all"]),
+          f"train {train_s:.0f} s, eval {eval_s:.0f} s"],
+         ["holding the current state (scale)", "-", "-", "-", error_cells(errors["hold"][10]),
+          error_cells(errors["hold"]["all"]), "-"]])
+    print(f"\n[overfit] total {result['wall_s']:.0f} s: collection {collect_s:.0f} s, replay "
+          f"{replay_s:.0f} s, training {train_s:.0f} s, offline errors "
+          f"{errors['wall_s']:.0f} s, closed loop {eval_s:.0f} s; report {out / 'overfit.json'}")
+    return 0 if wins == len(trials) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
