@@ -31,6 +31,8 @@ setup(
             "star-collect = star_policy.collect:main",
             "eval = star_policy.evaluation.cli:main",
             "star-eval = star_policy.evaluation.cli:main",
+            "serve = star_policy.serve:main",
+            "star-serve = star_policy.serve:main",
         ],
     },
 )
