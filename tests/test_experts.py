@@ -1,11 +1,15 @@
 """The scripted experts play their tasks in the sim without ROS (``rollout``): one seed each,
 with the command timing of a loaded machine."""
 import numpy as np
+import pytest
 
 from star_msgs_py import rotations
+from star_msgs_py.vectors import EE_SLICES, HAND_SLICES
 from star_sim_bridge.config import SimConfig
 from star_sim_bridge.expert import plan_episode
 from star_sim_bridge.expert.rollout import observe, rollout
+from star_sim_bridge.expert.script import (MAX_EE_SPEED_M_S, Observation, Phase, Script,
+                                           _hand_limits)
 from star_sim_bridge.simulator import Simulation
 
 
@@ -69,3 +73,25 @@ def test_postcard_expert_slides_hands_over_and_drops_the_card_into_the_box():
     card, box = sim.object_poses()[0], sim.task.regions["box"]
     assert np.all(np.abs(card[:2] - box.center[:2]) < box.half_size[:2])   # inside the box
     assert card[1] > first.objects[sim.task.objects[0]["name"]][1] + 0.1  # handed over leftward
+
+
+def test_a_script_move_stays_within_the_ee_speed_limit_and_the_hand_limits():
+    # 0.6 m in a phase of 0.5 s would peak at 2.3 m/s, beyond the policy node's 0.6 m/s step
+    # limit (a replay of it would be cut); the script stretches the move instead
+    start = np.zeros(64)
+    for side in ("left", "right"):
+        start[EE_SLICES[side].start + 6] = 1.0                  # identity quaternions
+    low, _ = _hand_limits()
+    start[HAND_SLICES["left"]] = low - 0.001                     # measured a hair past the limits
+    goal = start[EE_SLICES["left"]].copy()
+    goal[0] += 0.6
+    script = Script(start, [Phase("reach", 0.5, {"left_ee": goal})])
+    commands, t = [], 0.0
+    while not script.done:
+        commands.append(script.action(Observation(t, start)))
+        t += 1.0 / 30.0
+    x = np.array([c[EE_SLICES["left"].start] for c in commands])
+    assert x[-1] == pytest.approx(0.6, abs=1e-6)
+    assert np.diff(x).max() * 30.0 <= MAX_EE_SPEED_M_S * 1.01
+    assert t >= 1.875 * 0.6 / MAX_EE_SPEED_M_S
+    assert all(np.all(c[HAND_SLICES["left"]] >= low - 1e-6) for c in commands)   # inside them

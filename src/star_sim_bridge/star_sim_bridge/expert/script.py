@@ -33,6 +33,7 @@ def _hand_limits() -> tuple[np.ndarray, np.ndarray]:
     low, high = np.array([actuated[j] for j in HAND_ACTUATED_JOINTS], float).T
     return low, high
 
+
 PARTS = {f"{side}_{part}": (EE_SLICES if part == "ee" else HAND_SLICES)[side]
          for side in SIDES for part in ("ee", "hand")}
 
@@ -81,8 +82,30 @@ def blend(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
     return out
 
 
+# Fastest a phase's minimum-jerk move may go at its peak: below the policy node's step limits
+# (0.6 m/s and 3 rad/s per arm at 30 Hz, control/safety.py), so that a demonstration's commands
+# are ones the node executes unchanged (a faster expert move, replayed, was cut by the limits).
+MAX_EE_SPEED_M_S = 0.45
+MAX_EE_TURN_RAD_S = 2.0
+_PEAK_SPEED = 1.875          # of a minimum-jerk move, in distance / duration
+
+
+def move_duration(a: np.ndarray, b: np.ndarray) -> float:
+    """Shortest duration (s) of a minimum-jerk move ``a`` -> ``b`` (64,) within the EE speed
+    limits above."""
+    longest = 0.0
+    for side in SIDES:
+        ee = EE_SLICES[side]
+        distance = float(np.linalg.norm(b[ee][:3] - a[ee][:3]))
+        turn = float(rotations.angle_between(rotations.normalize(a[ee][3:]),
+                                             rotations.normalize(b[ee][3:])))
+        longest = max(longest, distance / MAX_EE_SPEED_M_S, turn / MAX_EE_TURN_RAD_S)
+    return _PEAK_SPEED * longest
+
+
 class Script:
-    """Plays phases from ``start`` (64,): call :meth:`action` once per control tick."""
+    """Plays phases from ``start`` (64,): call :meth:`action` once per control tick. A phase's
+    move takes its ``duration_s``, or longer where that would exceed the EE speed limits."""
 
     def __init__(self, start: np.ndarray, phases: list[Phase]):
         unknown = {k for p in phases for k in p.targets} - set(PARTS)
@@ -97,6 +120,7 @@ class Script:
         self.failure: str | None = None
         self._from = self.command.copy()
         self._goal: np.ndarray | None = None       # set at the first observation
+        self._duration = 0.0                        # of the current phase's move
         self._t0 = 0.0
 
     @property
@@ -111,27 +135,30 @@ class Script:
     def nominal_duration_s(self) -> float:
         return sum(p.duration_s for p in self.phases)
 
-    def _goal_of(self, index: int, obs: Observation) -> np.ndarray:
+    def _start_phase(self, obs: Observation) -> None:
+        """Set the current phase's goal (its targets, else the command held) and duration."""
         goal = self.command.copy()
-        if index < len(self.phases):
-            for key, value in self.phases[index].targets.items():
+        if self.index < len(self.phases):
+            phase = self.phases[self.index]
+            for key, value in phase.targets.items():
                 goal[PARTS[key]] = value(obs) if callable(value) else value
-        return goal
+            self._duration = max(phase.duration_s, move_duration(self._from, goal))
+        self._goal, self._t0 = goal, obs.time_s
 
     def action(self, obs: Observation) -> np.ndarray:
         """The command (64,) float32 for this tick; holds the last one once done."""
         if self._goal is None:
-            self._goal, self._t0 = self._goal_of(0, obs), obs.time_s
+            self._start_phase(obs)
         while not self.done:
             phase = self.phases[self.index]
             elapsed = obs.time_s - self._t0
             self.command = blend(self._from, self._goal,
-                                 minimum_jerk(elapsed / phase.duration_s if phase.duration_s > 0 else 1.0))
+                                 minimum_jerk(elapsed / self._duration if self._duration > 0 else 1.0))
             if phase.react is not None:
                 self.command = np.asarray(phase.react(obs, self.command), dtype=np.float64)
-            moving = elapsed < phase.duration_s
+            moving = elapsed < self._duration
             if moving or (phase.until is not None and not phase.until(obs)):
-                if not moving and elapsed > phase.duration_s + phase.timeout_s:
+                if not moving and elapsed > self._duration + phase.timeout_s:
                     if phase.must_hold:
                         self.failure = (f"phase {phase.name!r}: condition not met within "
                                         f"{phase.timeout_s:g} s")
@@ -142,6 +169,6 @@ class Script:
             while (self.index < len(self.phases) and self.phases[self.index].skip_if is not None
                    and self.phases[self.index].skip_if(obs)):
                 self.index += 1
-            self._from, self._t0 = self.command.copy(), obs.time_s
-            self._goal = self._goal_of(self.index, obs)
+            self._from = self.command.copy()
+            self._start_phase(obs)
         return self.command.astype(np.float32)
