@@ -21,6 +21,9 @@ max_token_len: 350
 state_bins: 256
 action_dim: 64
 action_horizon: 50
+# pi0.5's RoPE numbering (prompt padding and missing views take no position), what the weights
+# star-convert-pi05 ports from pi0.5 were trained with (model/config.py).
+token_positions: openpi
 flow: {beta_alpha: 1.5, beta_beta: 1.0, time_scale: 0.999, num_steps: 10}
 recipe:
   use_tactile: true

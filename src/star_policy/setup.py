@@ -31,6 +31,8 @@ setup(
             "star-collect = star_policy.collect:main",
             "eval = star_policy.evaluation.cli:main",
             "star-eval = star_policy.evaluation.cli:main",
+            "convert_pi05 = star_policy.convert_pi05:main",
+            "star-convert-pi05 = star_policy.convert_pi05:main",
             "serve = star_policy.serve:main",
             "star-serve = star_policy.serve:main",
         ],

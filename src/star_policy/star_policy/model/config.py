@@ -131,6 +131,10 @@ class ModelConfig:
     action_horizon: int = ACTION_HORIZON
     flow: FlowConfig = field(default_factory=FlowConfig)
     recipe: RecipeConfig = field(default_factory=RecipeConfig)
+    # RoPE positions: "sequence" numbers every token in order; "openpi" (pi0.5's convention,
+    # what weights ported from it expect) skips prompt padding and missing views, so the actions
+    # follow the last real prompt token (tactile tokens always take positions: the gate moves none).
+    token_positions: str = "sequence"
 
     @property
     def num_prefix_tokens(self) -> int:
@@ -179,6 +183,9 @@ class ModelConfig:
                             "mask_tactile_at_inference: false")
         if self.action_dim != STATE_DIM:
             problems.append(f"action_dim must be the contract's {STATE_DIM}")
+        if self.token_positions not in TOKEN_POSITIONS:
+            problems.append(f"token_positions must be one of {list(TOKEN_POSITIONS)}, got "
+                            f"{self.token_positions!r}")
         if self.state_bins < 2:
             problems.append("state_bins must be >= 2")
         if problems:
@@ -241,6 +248,7 @@ _NESTED = {
 }
 
 PRESETS = ("tiny", "cpu", "paper")
+TOKEN_POSITIONS = ("sequence", "openpi")
 DEFAULT_PRESET = "cpu"
 
 

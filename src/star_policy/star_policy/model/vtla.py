@@ -57,7 +57,7 @@ class PrefixCache:
 
     kv: KVCache
     tokens: Tokens
-    suffix_start: int
+    suffix_start: int | torch.Tensor   # (B,) with openpi positions
 
 
 class VTLAModel(nn.Module):
@@ -167,10 +167,19 @@ class VTLAModel(nn.Module):
                                                gate & (not hide), hand))
         language = self.embed_tokens(obs.tokens) * math.sqrt(c.backbone.width)
         segments.append(Tokens.segment(language.to(self.dtype), TokenKind.LANGUAGE, obs.token_mask))
-        return Tokens.concat(segments)
+        tokens = Tokens.concat(segments)
+        if c.token_positions == "openpi":
+            tokens.positions = openpi_positions(tokens)
+        return tokens
 
-    def embed_suffix(self, noisy_actions: torch.Tensor, tau: torch.Tensor, start: int
-                     ) -> tuple[Tokens, torch.Tensor]:
+    def suffix_start(self, prefix: Tokens) -> int | torch.Tensor:
+        """The first action position: after the whole prefix, or (openpi) its last position + 1."""
+        if self.cfg.token_positions == "openpi":
+            return prefix.positions[:, -1] + 1
+        return len(prefix)
+
+    def embed_suffix(self, noisy_actions: torch.Tensor, tau: torch.Tensor,
+                     start: int | torch.Tensor) -> tuple[Tokens, torch.Tensor]:
         """Action tokens (positions from ``start``) and the time condition of the expert's adaRMS."""
         emb = self.action_in(noisy_actions.to(self.dtype))
         cond = self.time_mlp(time_embedding(tau, self.cfg.expert.width).to(self.dtype))
@@ -179,7 +188,7 @@ class VTLAModel(nn.Module):
     # -- velocity -------------------------------------------------------------------------------
     def _joint(self, prefix: Tokens, noisy_actions: torch.Tensor, tau: torch.Tensor):
         """Prefix and suffix through the decoder together: (prefix outputs, velocity)."""
-        suffix, cond = self.embed_suffix(noisy_actions, tau, len(prefix))
+        suffix, cond = self.embed_suffix(noisy_actions, tau, self.suffix_start(prefix))
         everything = Tokens.cat(prefix.bookkeeping(), suffix.bookkeeping())
         prefix_out, suffix_out, _ = self.decoder(
             prefix.embeddings, suffix.embeddings, self._mask(everything, everything),
@@ -193,7 +202,7 @@ class VTLAModel(nn.Module):
         """Run the prefix once and keep every layer's keys/values."""
         _, _, kv = self.decoder(prefix.embeddings, None, self._mask(prefix, prefix),
                                 prefix.positions, return_cache=True)
-        start = len(prefix) if suffix_start is None else suffix_start
+        start = self.suffix_start(prefix) if suffix_start is None else suffix_start
         return PrefixCache(kv, prefix.bookkeeping(), start)
 
     def velocity_cached(self, cache: PrefixCache, noisy_actions: torch.Tensor, tau: torch.Tensor,
@@ -310,7 +319,7 @@ class VTLAModel(nn.Module):
             for tau in times:
                 x = x + dt * self._joint(prefix, x, tau)[1]
             return x
-        start = len(prefix)
+        start = self.suffix_start(prefix)
         if compact_prefix:
             prefix = prefix.select_valid()
         cache = self.encode_prefix(prefix, suffix_start=start)
@@ -320,7 +329,14 @@ class VTLAModel(nn.Module):
         return x
 
 
-def _action_tokens(embeddings: torch.Tensor, start: int) -> Tokens:
+def openpi_positions(tokens: Tokens) -> torch.Tensor:
+    """(B, N) positions as pi0.5 numbers them (``cumsum(pad_mask) - 1``): prompt padding and
+    missing views take none; tactile tokens always do, so the contact gate never moves a token."""
+    tactile = (tokens.kind == TokenKind.TACTILE_PATCH) | (tokens.kind == TokenKind.TACTILE_GLOBAL)
+    return torch.cumsum((tokens.valid | tactile).long(), dim=1) - 1
+
+
+def _action_tokens(embeddings: torch.Tensor, start: int | torch.Tensor) -> Tokens:
     """The action suffix: all valid, positions from ``start`` (after the dense prefix)."""
     valid = torch.ones(embeddings.shape[:2], dtype=torch.bool, device=embeddings.device)
     return Tokens.concat([Tokens.segment(embeddings, TokenKind.ACTION, valid)], start=start)
