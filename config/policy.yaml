@@ -1,5 +1,7 @@
 # The policy node (`ros2 run star_policy infer`, star_policy/infer_node.py). Node parameters of
 # the same names override these defaults (e.g. -p replan_steps:=5 -p limits.max_ee_step_m:=0.01).
+server: ''                 # ws://host:port of a star-serve running the model ('': in-process)
+                           # (chunking and every safety check stay in this node)
 rate_hz: 30.0              # commands per second (the dataset's rate; chunk step = 1 / rate_hz)
 replan_steps: 10           # a new chunk is computed after this many steps of the last (1..50)
 temporal_ensemble: false   # ACT's temporal ensembling over every chunk covering a tick
@@ -35,3 +37,11 @@ lockstep:
   enabled: false
   latency_s: 0.1                # a chunk counts as delivered this long (sim time) after its tick
   timeout_s: 30.0               # samples the sim announced missing this long: warn, go on
+# The star-serve server (`server` set): a lost connection holds the robot like a stale stream and
+# reconnects with exponential back-off.
+remote:
+  token: ''                     # the server's shared token ('': $STAR_SERVE_TOKEN, else none)
+  timeout_s: 10.0               # connect / answer deadline; past it the connection is dropped
+  reconnect_min_s: 0.5          # first reconnect delay after a failure, doubling ...
+  reconnect_max_s: 8.0          # ... up to this
+  startup_timeout_s: 60.0       # at start, wait this long for the server, then give up

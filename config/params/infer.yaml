@@ -25,8 +25,14 @@ star_policy:
     max_age_s.joint_states: 0.1                      # joint_states older than this: hold and compute no chunk
     max_age_s.tactile: 0.2                           # tactile older than this: hold and compute no chunk
     rate_hz: 30.0                                    # commands per second (the dataset's rate; chunk step = 1 / rate_hz)
+    remote.reconnect_max_s: 8.0                      # ... up to this
+    remote.reconnect_min_s: 0.5                      # first reconnect delay after a failure, doubling ...
+    remote.startup_timeout_s: 60.0                   # at start, wait this long for the server, then give up
+    remote.timeout_s: 10.0                           # connect / answer deadline; past it the connection is dropped
+    remote.token: ''                                 # the server's shared token ('': $STAR_SERVE_TOKEN, else none)
     replan_steps: 10                                 # a new chunk is computed after this many steps of the last (1..50)
     replay_dataset: ''                               # an exported sim dataset whose recorded actions are replayed
+    server: ''                                       # ws://host:port of a star-serve running the model ('': in-process)
     stats_period_s: 10.0                             # log chunk timing and command counts this often (wall clock); 0: never
     temporal_ensemble: false                         # ACT's temporal ensembling over every chunk covering a tick
     topics.head_camera.image: /head_camera/image_raw # topic of contract stream head_camera.image

@@ -9,7 +9,10 @@ is honoured) publishes both ``ee_command`` and both hands' ``joint_command`` fro
 hand joints kept inside the hand's ranges (config/robot/hand.yaml).
 
 Parameters: ``checkpoint`` (a training checkpoint directory, e.g. ``runs/x/checkpoints/last``;
-required unless ``replay_dataset``), ``replay_dataset`` (an exported sim dataset: instead of a
+required unless ``server`` or ``replay_dataset``), ``server`` (``ws://host:port`` of a
+``star-serve``: the model runs there, :mod:`star_policy.serving.client`; the node learns the
+model's inputs from its metadata at start, and a lost connection holds the robot like a stale
+stream while it reconnects with back-off, ``remote.*``), ``replay_dataset`` (an exported sim dataset: instead of a
 model, answer each observation with the recorded chunk of the running episode's seed,
 :mod:`star_policy.control.replay`; the node then also follows ``/star/episode_status``),
 ``config_file`` (default config/policy.yaml) and every setting of that file by its dotted name
@@ -25,6 +28,7 @@ at 0) or switches clocks, the node starts afresh as on ``enabled`` and logs one 
 """
 from __future__ import annotations
 
+import os
 import time
 
 import rclpy.clock
@@ -58,6 +62,7 @@ from .control.settings import PolicySettings
 from .control.worker import InferenceWorker
 from .lockstep_link import LockstepLink
 from .model.policy import VTLAPolicy
+from .serving.client import Backoff, RemotePolicy, ServerError
 
 DESCRIPTION = "VTLA policy node: turns observations into 50-step action chunks and publishes commands."
 _THROTTLE_S = 2.0
@@ -75,14 +80,19 @@ class PolicyNode(Node):
         flat = {name: self.declare_parameter(name, default).value
                 for name, default in PolicySettings.load(config_file).flat().items()}
         self.settings = s = PolicySettings.from_flat(flat)
-        if not checkpoint and not replay:
+        if not checkpoint and not replay and not s.server:
             raise ValueError("parameter 'checkpoint' is required: a checkpoint directory such as "
-                             "runs/tiny/checkpoints/last (made by star-train), or "
-                             "'replay_dataset': an exported sim dataset")
+                             "runs/tiny/checkpoints/last (made by star-train), or 'server': "
+                             "ws://host:port of a star-serve, or 'replay_dataset': an exported "
+                             "sim dataset")
         if s.inference.dtype not in _DTYPES:
             raise ValueError(f"inference.dtype must be one of {sorted(_DTYPES)}")
-        self.policy = self.replay = None
-        if replay:                      # the model's inputs: every camera and touch, at 224
+        self.policy = self.replay = self.remote = None
+        if s.server and not replay:
+            meta = self._connect_server(s)
+            cameras, tactile, size = tuple(meta["cameras"]), meta["use_tactile"], meta["image_size"]
+            horizon, name = meta["action_horizon"], f"{meta.get('model', '?')} on {s.server}"
+        elif replay:                      # the model's inputs: every camera and touch, at 224
             self.replay = ReplayPolicy(replay)
             cameras, tactile, size = tuple(CAMERAS), True, 224
             horizon, name = self.replay.horizon, "replay"
@@ -121,11 +131,45 @@ class PolicyNode(Node):
             self._stats_from: dict[str, int] = {}
             self.create_timer(s.stats_period_s, self._log_stats,
                               clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME))
-        source = (f"{len(self.replay.episodes)} recorded episodes of {replay}" if self.replay else
-                  f"{checkpoint}: {self.policy.model.num_parameters() / 1e6:.1f} M parameters")
+        if self.replay:
+            source = f"{len(self.replay.episodes)} recorded episodes of {replay}"
+        elif self.remote:
+            source = (f"star-serve ({meta.get('num_parameters', 0) / 1e6:.1f} M parameters, "
+                      f"{meta.get('device', '?')})")
+        else:
+            source = f"{checkpoint}: {self.policy.model.num_parameters() / 1e6:.1f} M parameters"
         self.get_logger().info(
             f"policy {name} from {source}, commands at {s.rate_hz:g} Hz, a new chunk every "
             f"{s.replan_steps} steps{', temporal ensembling' if s.temporal_ensemble else ''}")
+
+    def _connect_server(self, s: PolicySettings) -> dict:
+        """Connect to ``server`` (retrying with back-off up to ``remote.startup_timeout_s``);
+        its metadata says which cameras, touch, image size and horizon the model takes."""
+        r = s.remote
+        self.remote = RemotePolicy(s.server, token=r.token or os.environ.get("STAR_SERVE_TOKEN"),
+                                   timeout_s=r.timeout_s,
+                                   backoff=Backoff(r.reconnect_min_s, r.reconnect_max_s),
+                                   on_event=self._on_server_event)
+        deadline = time.monotonic() + r.startup_timeout_s
+        while True:
+            try:
+                return self.remote.connect()
+            except ServerError as exc:
+                wait = self.remote.backoff.next_try_s - time.monotonic()
+                if time.monotonic() + wait > deadline:
+                    raise ValueError(f"policy server {s.server} not reachable within "
+                                     f"{r.startup_timeout_s:g} s: {exc}") from exc
+                self.get_logger().info(f"waiting for the policy server: {exc}")
+                time.sleep(max(0.0, wait))
+
+    def _on_server_event(self, kind: str, text: str) -> None:
+        """The remote connection went down or came back (worker thread): say so once."""
+        if kind == "lost":
+            self.controller.set_source_problem(f"policy server unreachable: {text}")
+            self.get_logger().warning(f"policy server connection lost, holding the robot and "
+                                      f"reconnecting with back-off: {text}")
+        else:
+            self.get_logger().info(f"policy server: {text}")
 
     # -- observations ---------------------------------------------------------------------------
     def _subscribe(self, key: str) -> None:
@@ -186,6 +230,11 @@ class PolicyNode(Node):
         observation = snapshot.observation
         seed = self.settings.inference.seed
         self._chunks += 1
+        if self.remote is not None:
+            chunk = self.remote.infer(observation, seed=None if seed < 0 else seed + self._chunks,
+                                      num_steps=self.settings.inference.num_steps)
+            self.controller.set_source_problem(None)
+            return chunk
         return self.policy.infer(observation.images, observation.tactile_images, observation.state,
                                  observation.instruction,
                                  seed=None if seed < 0 else seed + self._chunks,
@@ -222,8 +271,10 @@ class PolicyNode(Node):
         inference = list(self.worker.inference_s)[-new:] if new else []
         latency = [t.first_command_ns - t.newest_sample_ns for t in timings if t.first_command_ns]
         median = lambda xs: sorted(xs)[len(xs) // 2] if xs else float("nan")  # noqa: E731
+        server = (f" (last on the server: {self.remote.last_timing.get('server_infer_ms', 0):.0f} ms)"
+                  if self.remote is not None else "")
         self.get_logger().info(
-            f"stats: {new} chunks, model {1e3 * median(inference):.0f} ms, newest "
+            f"stats: {new} chunks, model {1e3 * median(inference):.0f} ms{server}, newest "
             f"observation -> first command {median(latency) / 1e6:.0f} ms (medians); {counts}")
 
     def _on_parameters(self, params: list[Parameter]) -> SetParametersResult:
@@ -260,6 +311,8 @@ class PolicyNode(Node):
 
     def destroy_node(self) -> None:
         self.worker.stop()
+        if self.remote is not None:
+            self.remote.close()
         super().destroy_node()
 
 

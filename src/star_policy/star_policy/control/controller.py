@@ -59,6 +59,7 @@ class PolicyController:
         self._sent: np.ndarray | None = None
         self._unsent: ChunkTiming | None = None     # the newest chunk, before its first command
         self._retry_ns = 0                          # after a refusal: no new try before this
+        self._source_problem: str | None = None     # the model is unreachable (remote server)
 
     def reset(self, now_ns: int, *, enabled: bool = True) -> None:
         """Start afresh: no chunks, no last command, only observations stamped from ``now_ns``."""
@@ -69,6 +70,16 @@ class PolicyController:
             self._retry_ns = 0
             self._sent = self._unsent = None
             self.cache.clear(now_ns)
+
+    def set_source_problem(self, problem: str | None) -> None:
+        """The model cannot be reached (``problem``: why; None: it answers again). Until it
+        answers, every tick holds like for a stale stream, and the chunks computed before are
+        dropped, so none is played again once it is back."""
+        with self._lock:
+            if problem is not None:
+                self.chunker.clear()
+                self._unsent = None
+            self._source_problem = problem
 
     # -- worker side ----------------------------------------------------------------------------
     def request(self, now_ns: int) -> Snapshot | list[str] | None:
@@ -121,11 +132,12 @@ class PolicyController:
             if not self.enabled:
                 return Tick(None, "disabled")
             stale = self.cache.problems(now_ns)
-            target = None if stale else self.chunker.command(now_ns)
+            source = self._source_problem
+            target = None if stale or source else self.chunker.command(now_ns)
             if target is None:
                 self.counts["held_ticks"] += 1
-                reason = ("stale or missing observation: " + "; ".join(stale) if stale
-                          else "no action chunk covers this tick yet")
+                reason = (source or ("stale or missing observation: " + "; ".join(stale) if stale
+                                     else "no action chunk covers this tick yet"))
                 return Tick(None if self._sent is None else self._sent.copy(), reason)
             command, limited = self.limiter.limit(target)
             self.counts["limited_ticks"] += int(limited)

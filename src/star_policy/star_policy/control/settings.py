@@ -38,7 +38,19 @@ class LockstepSettings:
 
 
 @dataclass(frozen=True)
+class RemoteSettings:
+    """How the node reaches a star-serve server (``server`` set; star_policy/serving/client.py)."""
+
+    token: str = ""                 # the server's shared token ('': $STAR_SERVE_TOKEN, else none)
+    timeout_s: float = 10.0         # connect / answer deadline; past it the connection is dropped
+    reconnect_min_s: float = 0.5    # first reconnect delay after a failure, doubling ...
+    reconnect_max_s: float = 8.0    # ... up to this
+    startup_timeout_s: float = 60.0  # at start, wait this long for the server, then give up
+
+
+@dataclass(frozen=True)
 class PolicySettings:
+    server: str = ""
     rate_hz: float = 30.0
     replan_steps: int = 10
     temporal_ensemble: bool = False
@@ -48,6 +60,7 @@ class PolicySettings:
     max_age_s: dict[str, float] = field(default_factory=lambda: dict.fromkeys(AGE_GROUPS, 0.2))
     limits: SafetyLimits = field(default_factory=SafetyLimits)
     lockstep: LockstepSettings = field(default_factory=LockstepSettings)
+    remote: RemoteSettings = field(default_factory=RemoteSettings)
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> "PolicySettings":
@@ -74,6 +87,8 @@ class PolicySettings:
             data["limits"] = SafetyLimits(**data["limits"])
         if "lockstep" in data:
             data["lockstep"] = LockstepSettings(**data["lockstep"])
+        if "remote" in data:
+            data["remote"] = RemoteSettings(**data["remote"])
         if "max_age_s" in data:
             ages = {k: float(v) for k, v in data["max_age_s"].items()}
             if set(ages) != set(AGE_GROUPS):
