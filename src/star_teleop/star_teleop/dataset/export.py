@@ -12,6 +12,7 @@ import argparse
 import json
 import os
 import sys
+import tempfile
 from collections import defaultdict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -321,13 +322,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="star_teleop export",
         description="Export recorded MCAP episodes to a 30 Hz HDF5 training dataset "
-                    "(frames aligned as of each tick; see the README for the layout).")
+                    "(frames aligned as of each tick; see the README for the layout), or "
+                    "with --format lerobot to a LeRobotDataset v3.0.")
     parser.add_argument("episodes", nargs="+", type=Path,
                         help="episode directories, .mcap files, or directories of episodes")
     parser.add_argument("-o", "--output", type=Path, required=True, help="dataset directory")
     parser.add_argument("--config", type=Path, default=None,
                         help="recorder.yaml with the export section (default: config/)")
-    parser.add_argument("--overwrite", action="store_true", help="replace existing episodes")
+    parser.add_argument("--format", choices=("hdf5", "lerobot"), default="hdf5",
+                        help="hdf5: STAR's training dataset (default); lerobot: a "
+                             "LeRobotDataset v3.0 (parquet, one MP4 per camera, meta/), "
+                             "written as a whole into the new directory --output")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace existing episodes (lerobot: a previous LeRobot dataset)")
     parser.add_argument("--keep-going", action="store_true",
                         help="export the other episodes when one fails (still exits 1)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -349,6 +356,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not files:
         print(f"no episode .mcap files under {[str(p) for p in args.episodes]}", file=sys.stderr)
         return 1
+    if args.format == "lerobot":
+        return _export_lerobot(args, files, settings, topics)
     failures = []
     for path in tqdm(files, desc="episodes", unit="ep", disable=args.no_progress or len(files) < 2,
                      file=sys.stderr):
@@ -364,6 +373,45 @@ def main(argv: Sequence[str] | None = None) -> int:
         index = write_dataset_index(args.output, settings)
         print(f"dataset {args.output}: {len(index['episodes'])} episodes, "
               f"{index['frames']} frames")
+    if failures:
+        print(f"{len(failures)} episode(s) failed: {[str(p) for p in failures]}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _export_lerobot(args: argparse.Namespace, files: list[Path], settings: ExportSettings,
+                    topics: dict[str, str]) -> int:
+    """Every episode -> a staging HDF5 dataset -> a LeRobotDataset v3.0 in ``args.output``
+    (written beside it as ``.partial``, then renamed; nothing is left when it fails)."""
+    from . import lerobot_format
+
+    output = args.output
+    if output.exists() and not (args.overwrite and lerobot_format.is_lerobot_dataset(output)):
+        print(f"EXPORT FAILED: {output} exists ("
+              + ("--overwrite replaces a previous LeRobot dataset only" if args.overwrite
+                 else "pass --overwrite to replace a previous LeRobot dataset") + ")",
+              file=sys.stderr)
+        return 1
+    output.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=f".{output.name}.", dir=output.parent) as tmp:
+        staging, partial = Path(tmp) / "hdf5", Path(tmp) / "lerobot"
+        failures = []
+        for path in files:
+            try:
+                print(export_episode(path, staging, settings, progress=not args.no_progress,
+                                     topics=topics).summary())
+            except (ExportError, OSError) as exc:
+                failures.append(path)
+                print(f"EXPORT FAILED: {exc}", file=sys.stderr)
+                if not args.keep_going:
+                    return 1
+        if len(failures) == len(files):
+            return 1
+        info = lerobot_format.write_lerobot_dataset(staging, partial)
+        lerobot_format.replace_dataset(partial, output, overwrite=args.overwrite)
+    print(f"LeRobot dataset {output}: {info['total_episodes']} episodes, "
+          f"{info['total_frames']} frames, {info['total_tasks']} tasks (codebase_version "
+          f"{info['codebase_version']})")
     if failures:
         print(f"{len(failures)} episode(s) failed: {[str(p) for p in failures]}", file=sys.stderr)
         return 1
