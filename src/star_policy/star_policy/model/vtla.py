@@ -21,6 +21,7 @@ from .config import ConfigError, ModelConfig
 from .flow import interpolate, sample_time, time_embedding
 from .gemma import AttentionMask, KVCache, MixtureDecoder
 from .heads import FutureTactileHeads, ForcePatchTargets
+from .rtc import RTCGuide, guided_euler
 from .tactile import NUM_HANDS, TactileEncoder, load_vtp_weights
 from .vision import ImageEncoder
 
@@ -288,7 +289,8 @@ class VTLAModel(nn.Module):
     @torch.no_grad()
     def sample_actions(self, obs: Observation, num_steps: int | None = None, *,
                        noise: torch.Tensor | None = None, seed: int | None = None,
-                       use_cache: bool = True, compact_prefix: bool = True) -> torch.Tensor:
+                       use_cache: bool = True, compact_prefix: bool = True,
+                       rtc: RTCGuide | None = None) -> torch.Tensor:
         """Denoise an action chunk (B, H, 64) float32 (normalized; padding dims zero).
 
         The prefix is encoded once; each of the ``num_steps`` Euler steps runs only the 50 action
@@ -297,6 +299,8 @@ class VTLAModel(nn.Module):
         ``compact_prefix`` the tokens no query may attend to (inactive tactile patches, prompt
         padding, missing views) are dropped before caching: the result is the same, cheaper.
         Noise comes from ``noise``, else a generator seeded with ``seed``, else the global RNG.
+        ``rtc``: real-time chunking, the chunk inpainted toward the executing one (:mod:`.rtc`;
+        one vector-Jacobian product per step); None is the plain path, untouched.
         """
         c = self.cfg
         num_steps = c.flow.num_steps if num_steps is None else int(num_steps)
@@ -316,6 +320,9 @@ class VTLAModel(nn.Module):
         dt = 1.0 / num_steps
         times = [torch.full((b,), k * dt, device=self.device) for k in range(num_steps)]
         if not use_cache:
+            if rtc is not None:
+                return guided_euler(lambda a, tau: self._joint(prefix, a, tau)[1], x, times, dt,
+                                    rtc, self.action_mask)
             for tau in times:
                 x = x + dt * self._joint(prefix, x, tau)[1]
             return x
@@ -324,6 +331,9 @@ class VTLAModel(nn.Module):
             prefix = prefix.select_valid()
         cache = self.encode_prefix(prefix, suffix_start=start)
         mask = self.suffix_mask(cache)
+        if rtc is not None:
+            return guided_euler(lambda a, tau: self.velocity_cached(cache, a, tau, mask), x, times,
+                                dt, rtc, self.action_mask)
         for tau in times:
             x = x + dt * self.velocity_cached(cache, x, tau, mask)
         return x
