@@ -289,12 +289,28 @@ def test_every_tensor_but_the_tactile_parts_comes_from_pi05(tmp_path, capsys):
                        state["embed_tokens.weight"])
 
 
+def test_a_vtp_checkpoint_fills_the_tactile_vit(tmp_path):
+    from star_policy.model.tactile import save_vtp_weights
+    from star_policy.model.vit import ViTEncoder
+    cfg = small_paper()
+    save_file(published_pi05(cfg), str(tmp_path / "model.safetensors"))
+    torch.manual_seed(5)
+    vit = ViTEncoder(cfg.tactile.encoder)
+    save_vtp_weights(vit, tmp_path / "vtp.safetensors")
+    convert_pi05(tmp_path / "model.safetensors", tmp_path / "ckpt", cfg,
+                 vtp_checkpoint=tmp_path / "vtp.safetensors")
+    model = load_checkpoint(tmp_path / "ckpt").model
+    assert all(torch.equal(v, model.tactile_encoder.vit.state_dict()[k])
+               for k, v in vit.state_dict().items())
+
+
 def test_lerobot_names_and_the_older_transformers_layout_convert_the_same(tmp_path):
     cfg = small_paper(**NO_TACTILE)
     published = published_pi05(cfg)
     lerobot = {"model." + k: v for k, v in published.items()}
     lerobot["model.paligemma_with_expert.paligemma.lm_head.weight"] = lerobot.pop(
         "model." + PG + "language_model.embed_tokens.weight")           # the tied copy kept
+    lerobot["model." + PG + "vision_tower.vision_model.head.probe"] = torch.zeros(1, 1, 32)  # unread
     older = {k.replace(PG + "language_model.", "paligemma_with_expert.paligemma.language_model.model.")
               .replace(PG, "paligemma_with_expert.paligemma."): v for k, v in published.items()}
     states = []

@@ -17,7 +17,8 @@ keep their fresh initialisation. What differs besides names and fused projection
   (the expert starts ignoring them and predicting zero velocity there), so nothing is random;
 * token positions: pi0.5 numbers tokens ``cumsum(pad_mask) - 1``; the ``paper`` preset sets
   ``token_positions: openpi`` (config.py), which does the same;
-* lm heads: PaliGemma's is tied to the embedding (either copy is accepted), the expert's is unused.
+* unused: PaliGemma's lm head is tied to the embedding (either copy is accepted); the
+  expert's lm head and SigLIP's pooling head, when a file has them, are never read.
 
 Names are canonicalised first: LeRobot's ``model.`` prefix is dropped, and transformers' older
 PaliGemma layout (``paligemma.language_model.model.*``, ``paligemma.vision_tower.*``) is read as
@@ -40,7 +41,9 @@ PROJECTOR = PALIGEMMA + "model.multi_modal_projector.linear."
 EXPERT = "paligemma_with_expert.gemma_expert."
 EMBEDDING = VLM + "embed_tokens.weight"
 TIED_EMBEDDING = PALIGEMMA + "lm_head.weight"
-UNUSED = (EXPERT + "lm_head.weight",)     # the expert never decodes tokens
+# Published tensors nothing reads: the expert never decodes tokens; PaliGemma reads SigLIP's
+# last hidden state, never its attention-pooling head (present when ``vision_use_head``).
+UNUSED = (EXPERT + "lm_head.", VISION + "head.")
 # Our parameters without a pi0.5 counterpart (fresh initialisation, trained from scratch / VTP).
 TACTILE_PREFIXES = ("tactile_encoder.", "future_tactile.")
 
@@ -73,9 +76,7 @@ def canonical_state(published: State) -> State:
     tied = state.pop(TIED_EMBEDDING, None)
     if tied is not None:
         state.setdefault(EMBEDDING, tied)
-    for key in UNUSED:
-        state.pop(key, None)
-    return state
+    return {k: v for k, v in state.items() if not k.startswith(UNUSED)}
 
 
 # -- the published layout -------------------------------------------------------------------------
