@@ -3,7 +3,7 @@ with, in a benchmark-only environment (never the project's .venv: lerobot pins a
 
     python3 -m venv /tmp/lerobot_venv
     /tmp/lerobot_venv/bin/pip install "datasets>=4,<5" "pandas<3" pyarrow av
-    # where it installs and imports next to torch 2.13.0 (see the README): pip install --no-deps lerobot
+    # where it imports next to torch 2.13.0 (see the README): pip install --no-deps lerobot
     /tmp/lerobot_venv/bin/python bench/lerobot_read.py OUT/lerobot
 
 Loads the frames with ``datasets.Dataset.from_parquet`` (as ``lerobot.datasets`` does), the

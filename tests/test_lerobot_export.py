@@ -2,6 +2,7 @@
 against the HDF5 export of the same episodes (frames, videos, tasks, episode index, stats),
 and the CLI, which replaces an existing directory only if it is a LeRobot dataset."""
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import av
@@ -185,3 +186,25 @@ def test_image_stats_equal_numpy_over_the_pixels():
     for key, value in expected.items():
         np.testing.assert_allclose(np.ravel(stats[key]), value, atol=1e-12, err_msg=key)
     assert stats["count"] == [6]
+
+
+def test_a_failed_episode_leaves_no_dataset_and_no_staging(tmp_path):
+    stamps = full_episode_stamps(0.5)
+    del stamps["left_hand/tactile"]                     # a stream that never came
+    mcap = write_episode(tmp_path / "mcap", SyntheticRobot(seed=4, image_scale=0.1), stamps,
+                         name="ep_gap")
+    out = tmp_path / "out" / "lerobot"
+    assert main([str(mcap.parent), "-o", str(out), "--format", "lerobot", "--no-progress"]) == 1
+    assert list((tmp_path / "out").iterdir()) == []
+
+
+def test_episodes_of_two_image_sizes_are_refused(exported, tmp_path):
+    root, h5 = exported
+    mixed = tmp_path / "hdf5"
+    (mixed / layout.EPISODES_DIR).mkdir(parents=True)
+    (mixed / layout.EPISODES_DIR / "a.h5").write_bytes(h5[0].read_bytes())
+    small = replace(ExportSettings.from_file(), image_size=(64, 48))
+    export_episode(write_episode(tmp_path / "mcap", SyntheticRobot(seed=5, image_scale=0.1),
+                                 full_episode_stamps(0.3), name="b"), mixed, small, progress=False)
+    with pytest.raises(ValueError, match="head_camera frames are"):
+        lr.write_lerobot_dataset(mixed, tmp_path / "out")

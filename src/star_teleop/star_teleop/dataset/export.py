@@ -407,8 +407,12 @@ def _export_lerobot(args: argparse.Namespace, files: list[Path], settings: Expor
                     return 1
         if len(failures) == len(files):
             return 1
-        info = lerobot_format.write_lerobot_dataset(staging, partial)
-        lerobot_format.replace_dataset(partial, output, overwrite=args.overwrite)
+        try:
+            info = lerobot_format.write_lerobot_dataset(staging, partial)
+            lerobot_format.replace_dataset(partial, output, overwrite=args.overwrite)
+        except (ValueError, OSError) as exc:
+            print(f"EXPORT FAILED: LeRobot dataset {output}: {exc}", file=sys.stderr)
+            return 1
     print(f"LeRobot dataset {output}: {info['total_episodes']} episodes, "
           f"{info['total_frames']} frames, {info['total_tasks']} tasks (codebase_version "
           f"{info['codebase_version']})")

@@ -133,7 +133,10 @@ def image_stats(frames: np.ndarray, count: int) -> dict[str, list]:
         counts = np.bincount(frames[..., channel].ravel(), minlength=256).astype(np.float64)
         values, total = np.arange(256) / 255.0, counts.sum()
         cumulative = np.cumsum(counts)
-        nth = lambda i: values[np.searchsorted(cumulative, i, side="right")]  # noqa: E731
+
+        def nth(i: float) -> float:                      # the i-th smallest pixel value
+            return values[np.searchsorted(cumulative, i, side="right")]
+
         mean = float(counts @ values / total)
         channel_stats = {"min": nth(0), "max": nth(total - 1), "mean": mean,
                          "std": float(np.sqrt(counts @ (values - mean) ** 2 / total))}
@@ -189,6 +192,23 @@ def _read_episode(path: Path) -> _Episode:
                         [text or fallback for text in instruction], attrs)
 
 
+def _features(image_shapes: dict[str, tuple[int, ...]]) -> dict[str, dict]:
+    """Every feature of ``info.json``, videos with their (H, W, 3) shape."""
+    names, size = dim_names(), default_layout().image_size
+    features = {STATE_KEY: _feature("float32", (len(names),), names),
+                ACTION_KEY: _feature("float32", (len(names),), names)}
+    for side in SIDES:
+        features[tactile_force_key(side)] = _feature("float32", (TAXELS_PER_HAND,), None)
+    shapes = {camera_key(c): image_shapes[c] for c in layout.CAMERA_NAMES}
+    shapes.update({tactile_video_key(s): (size, size, 3) for s in SIDES})
+    for key, shape in shapes.items():
+        features[key] = _feature("video", shape, ["height", "width", "channels"])
+    features["timestamp"] = _feature("float32", (1,), None)
+    for key in _INDEX_FEATURES:
+        features[key] = _feature("int64", (1,), None)
+    return features
+
+
 def write_lerobot_dataset(hdf5_dir: str | Path, output: str | Path) -> dict:
     """Write the HDF5 dataset ``hdf5_dir`` (``star-export``'s) as a LeRobotDataset v3.0 in
     ``output`` (a new directory); returns its ``info.json``."""
@@ -198,29 +218,16 @@ def write_lerobot_dataset(hdf5_dir: str | Path, output: str | Path) -> dict:
         raise ValueError(f"{hdf5_dir}: no episode files to convert")
     with open_episode(paths[0]) as h5:
         image_shapes = {c: tuple(h5[layout.image_key(c)].shape[1:]) for c in layout.CAMERA_NAMES}
-    taxels = default_layout()
-    names = dim_names()
-    features = {STATE_KEY: _feature("float32", (len(names),), names),
-                ACTION_KEY: _feature("float32", (len(names),), names)}
-    for side in SIDES:
-        features[tactile_force_key(side)] = _feature("float32", (TAXELS_PER_HAND,), None)
-    videos = {camera_key(c): image_shapes[c] for c in layout.CAMERA_NAMES}
-    videos.update({tactile_video_key(s): (taxels.image_size, taxels.image_size, 3)
-                   for s in SIDES})
-    for key, shape in videos.items():
-        features[key] = _feature("video", shape, ["height", "width", "channels"])
-    features["timestamp"] = _feature("float32", (1,), None)
-    for key in _INDEX_FEATURES:
-        features[key] = _feature("int64", (1,), None)
+    features = _features(image_shapes)
+    videos = {k: tuple(f["shape"]) for k, f in features.items() if f["dtype"] == "video"}
     tabular = {k: f for k, f in features.items() if f["dtype"] != "video"}
     schema = pa.schema([(k, _arrow_type(f["dtype"], f["shape"])) for k, f in tabular.items()],
                        metadata={"huggingface": json.dumps({"info": {"features": {
                            k: _hf_feature(f) for k, f in tabular.items()}}})})
 
     output.mkdir(parents=True)
-    writers = {key: _Video(output / VIDEO_PATH.format(video_key=key, chunk_index=0,
-                                                      file_index=0),
-                           shape[1], shape[0], lossless=key.startswith("observation.images.tactile_"))
+    tactile = {tactile_video_key(s) for s in SIDES}
+    writers = {key: _Video(output / _video_path(key), shape[1], shape[0], lossless=key in tactile)
                for key, shape in videos.items()}
     data_path = output / DATA_PATH.format(chunk_index=0, file_index=0)
     data_path.parent.mkdir(parents=True)
@@ -259,8 +266,7 @@ def write_lerobot_dataset(hdf5_dir: str | Path, output: str | Path) -> dict:
         for writer in writers.values():
             writer.close()
     for key in videos:
-        features[key]["info"] = video_info(output / VIDEO_PATH.format(
-            video_key=key, chunk_index=0, file_index=0))
+        features[key]["info"] = video_info(output / _video_path(key))
 
     stats = {key: vector_stats(np.concatenate(values)) for key, values in columns.items()}
     stats.update({key: image_stats(np.concatenate(frames), total)
@@ -289,6 +295,10 @@ def _write_videos(path: Path, ep: _Episode, writers: dict[str, _Video],
     with open_episode(path) as h5:
         for camera in layout.CAMERA_NAMES:
             key, images = camera_key(camera), h5[layout.image_key(camera)]
+            size = (writers[key].stream.height, writers[key].stream.width, 3)
+            if images.shape[1:] != size:
+                raise ValueError(f"{path}: {camera} frames are {images.shape[1:]}, the dataset's "
+                                 f"first episode has {size} (export with one image_size)")
             for k in range(ep.frames):
                 writers[key].write(images[k])
             samples[key].append(images[picked])
@@ -301,6 +311,10 @@ def _write_videos(path: Path, ep: _Episode, writers: dict[str, _Video],
     for key, writer in writers.items():
         spans[key]["to_timestamp"] = writer.frames / CONTROL_RATE_HZ
     return spans
+
+
+def _video_path(key: str) -> str:
+    return VIDEO_PATH.format(video_key=key, chunk_index=0, file_index=0)
 
 
 def _column(values: np.ndarray, kind: pa.DataType) -> pa.Array:
@@ -332,7 +346,7 @@ def _write_json(path: Path, value: dict) -> None:
 
 
 def is_lerobot_dataset(path: str | Path) -> bool:
-    """Whether ``path`` holds a LeRobot dataset (its ``meta/info.json`` names a codebase version)."""
+    """Whether ``path`` holds a LeRobot dataset (a ``meta/info.json`` with a codebase version)."""
     try:
         info = json.loads((Path(path) / INFO_PATH).read_text(encoding="utf-8"))
     except (OSError, ValueError):
