@@ -347,3 +347,20 @@ def _yaml(tmp_path, cfg):
     path = tmp_path / "small_paper.yaml"
     path.write_text(yaml.safe_dump(cfg.to_dict()), encoding="utf-8")
     return path
+
+
+def test_the_full_size_paper_preset_maps_on_the_meta_device():
+    """At the real sizes (no memory: meta tensors) every non-tactile tensor is filled."""
+    from star_policy.model.pi05 import convert_state, published_shapes, split_model_keys
+    from star_policy.model.vtla import VTLAModel
+    cfg = load_config("paper")
+    published = {k: torch.empty(s, device="meta") for k, s in published_shapes(cfg).items()}
+    assert published[PG + "language_model.layers.17.mlp.gate_proj.weight"].shape == (16384, 2048)
+    assert published[EXP + "layers.17.input_layernorm.dense.weight"].shape == (3072, 1024)
+    with torch.device("meta"):
+        state = VTLAModel(cfg).state_dict()
+    mapped, left = split_model_keys(state, convert_state(published, cfg))
+    assert sum(state[k].numel() for k in mapped) > 3.3e9
+    assert {".".join(k.split(".")[:2]) for k in left} == {
+        "tactile_encoder.vit", "tactile_encoder.projector", "tactile_encoder.global_tokens",
+        "future_tactile.heads"}

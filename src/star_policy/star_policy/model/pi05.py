@@ -204,7 +204,7 @@ def _action_and_time(s: State, cfg: ModelConfig) -> State:
     the ``1 - tau`` flip folded into its first layer."""
     n = cfg.action_dim
     w_in = s["time_mlp_in.weight"]
-    flipped = (w_in.double() @ time_flip(cfg.expert.width)).to(w_in.dtype)
+    flipped = (w_in.double() @ time_flip(cfg.expert.width).to(w_in.device)).to(w_in.dtype)
     return {"action_in.weight": _pad(s["action_in_proj.weight"], n, dim=1),
             "action_in.bias": s["action_in_proj.bias"],
             "action_out.weight": -_pad(s["action_out_proj.weight"], n, dim=0),
