@@ -6,6 +6,10 @@ rate_hz: 30.0              # commands per second (the dataset's rate; chunk step
 replan_steps: 10           # a new chunk is computed after this many steps of the last (1..50)
 temporal_ensemble: false   # ACT's temporal ensembling over every chunk covering a tick
 ensemble_decay: 0.01       # its weight exp(-decay * i), i = 0 the oldest chunk
+rtc:                       # real-time chunking (Black et al. 2025), instead of the two above
+  enabled: false           # each chunk continues the executing one: the steps played during the
+                           # measured inference delay frozen, the overlap guided toward it
+  max_guidance: 5.0        # the paper's beta: cap of the guidance weight
 stats_period_s: 10.0       # log chunk timing and command counts this often (wall clock); 0: never
 inference:
   num_steps: 10            # Euler steps of the flow (the paper: 10)

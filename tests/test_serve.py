@@ -59,7 +59,8 @@ def test_observation_checks_name_the_problem(policy):
     served = ServedPolicy(policy)
     wire = observation_to_wire(raw_observation(served))
     raw, options = observation_from_wire(wire, served.cameras, served.tactile_size)
-    assert options == {"seed": None, "num_steps": None} and raw.instruction == "pick up the can"
+    assert options == {"seed": None, "num_steps": None, "rtc": None}
+    assert raw.instruction == "pick up the can"
     cases = [({k: v for k, v in wire.items() if k != "state"}, "missing keys ['state']"),
              ({**wire, "state": wire["state"].astype(np.float64)}, "'state' must be float32"),
              ({**wire, "state": np.full(64, np.nan, np.float32)}, "NaN"),

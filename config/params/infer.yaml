@@ -32,6 +32,8 @@ star_policy:
     remote.token: ''                                 # the server's shared token ('': $STAR_SERVE_TOKEN, else none)
     replan_steps: 10                                 # a new chunk is computed after this many steps of the last (1..50)
     replay_dataset: ''                               # an exported sim dataset whose recorded actions are replayed
+    rtc.enabled: false                               # each chunk continues the executing one: the steps played during the
+    rtc.max_guidance: 5.0                            # the paper's beta: cap of the guidance weight
     server: ''                                       # ws://host:port of a star-serve running the model ('': in-process)
     stats_period_s: 10.0                             # log chunk timing and command counts this often (wall clock); 0: never
     temporal_ensemble: false                         # ACT's temporal ensembling over every chunk covering a tick

@@ -18,7 +18,9 @@ model, answer each observation with the recorded chunk of the running episode's 
 ``config_file`` (default config/policy.yaml) and every setting of that file by its dotted name
 (``replan_steps``, ``limits.max_ee_step_m``, ``max_age_s.cameras``, ...), ``enabled``
 (settable live: false stops commanding; true starts afresh from new observations),
-``topics.<key>`` to remap a contract topic. Bad messages, stale streams, refused chunks and
+``topics.<key>`` to remap a contract topic. ``rtc.enabled``: real-time chunking, each chunk
+computed as a continuation of the executing one (its steps due during the measured latency
+frozen, the overlap guided toward it: :meth:`PolicyController.rtc_guide`, model/rtc.py). Bad messages, stale streams, refused chunks and
 model errors each log one throttled warning and the node holds its last command.
 ``lockstep.enabled`` (evaluation): ticks follow the sim instead of the timer and the node
 permits the sim's progress (:mod:`star_policy.lockstep_link`); observations are then
@@ -50,7 +52,7 @@ from star_msgs_py.qos import qos_for, subscriber_qos
 from star_msgs_py.runtime import contract_publisher, node_main, topic_parameter
 from star_msgs_py.stamps import stamp_to_ns
 from star_msgs_py.tactile_codec import decode_tactile
-from star_msgs_py.vectors import EE_SLICES, HAND_SLICES
+from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, to_relative
 from star_sim_bridge.description.hand import load_hand_spec
 
 from .control.chunking import ActionChunker
@@ -61,7 +63,7 @@ from .control.safety import hand_joint_bounds
 from .control.settings import PolicySettings
 from .control.worker import InferenceWorker
 from .lockstep_link import LockstepLink
-from .model.policy import VTLAPolicy
+from .model.policy import ChunkGuide, VTLAPolicy
 from .serving.client import Backoff, RemotePolicy, ServerError
 
 DESCRIPTION = "VTLA policy node: turns observations into 50-step action chunks and publishes commands."
@@ -85,6 +87,9 @@ class PolicyNode(Node):
                              "runs/tiny/checkpoints/last (made by star-train), or 'server': "
                              "ws://host:port of a star-serve, or 'replay_dataset': an exported "
                              "sim dataset")
+        if s.rtc.enabled and (s.temporal_ensemble or replay):
+            raise ValueError("rtc.enabled is a chunk-execution mode of its own: not with "
+                             "temporal_ensemble or replay_dataset")
         if s.inference.dtype not in _DTYPES:
             raise ValueError(f"inference.dtype must be one of {sorted(_DTYPES)}")
         self.policy = self.replay = self.remote = None
@@ -140,7 +145,8 @@ class PolicyNode(Node):
             source = f"{checkpoint}: {self.policy.model.num_parameters() / 1e6:.1f} M parameters"
         self.get_logger().info(
             f"policy {name} from {source}, commands at {s.rate_hz:g} Hz, a new chunk every "
-            f"{s.replan_steps} steps{', temporal ensembling' if s.temporal_ensemble else ''}")
+            f"{s.replan_steps} steps{', temporal ensembling' if s.temporal_ensemble else ''}"
+            f"{', real-time chunking' if s.rtc.enabled else ''}")
 
     def _connect_server(self, s: PolicySettings) -> dict:
         """Connect to ``server`` (retrying with back-off up to ``remote.startup_timeout_s``);
@@ -230,15 +236,25 @@ class PolicyNode(Node):
         observation = snapshot.observation
         seed = self.settings.inference.seed
         self._chunks += 1
+        rtc = self._rtc_guide(snapshot) if self.settings.rtc.enabled else None
         if self.remote is not None:
             chunk = self.remote.infer(observation, seed=None if seed < 0 else seed + self._chunks,
-                                      num_steps=self.settings.inference.num_steps)
+                                      num_steps=self.settings.inference.num_steps, rtc=rtc)
             self.controller.set_source_problem(None)
             return chunk
         return self.policy.infer(observation.images, observation.tactile_images, observation.state,
                                  observation.instruction,
                                  seed=None if seed < 0 else seed + self._chunks,
-                                 num_steps=self.settings.inference.num_steps)
+                                 num_steps=self.settings.inference.num_steps, rtc=rtc)
+
+    def _rtc_guide(self, snapshot: Snapshot) -> ChunkGuide | None:
+        """The executing chunk, relative to this snapshot's state, for the model to continue."""
+        guide = self.controller.rtc_guide(snapshot)
+        if guide is None:
+            return None
+        rows, frozen, overlap = guide
+        return ChunkGuide(to_relative(rows, snapshot.state), frozen, overlap,
+                          self.settings.rtc.max_guidance)
 
     # -- commands -------------------------------------------------------------------------------
     def _tick(self) -> None:

@@ -7,11 +7,13 @@ steps. openpi-style replanning: a new chunk is wanted once ``replan_steps`` step
 one are due (minus the expected latency, so it arrives in time). With ``ensemble_decay`` set,
 every stored chunk that covers now votes, weighted ``exp(-m * i)`` with i = 0 the oldest
 (ACT's temporal ensembling); positions and joints average, quaternions average sign-aligned and
-renormalized. A chunk counts only from its ``available_ns`` on (when it was delivered; in
+renormalized. Real-time chunking (:meth:`guide_for`): the newest chunk's actions at the
+steps of the chunk about to be computed, for the model to continue it. A chunk counts only from its ``available_ns`` on (when it was delivered; in
 lockstep the request tick + the target computer's latency, however early it was computed here).
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
@@ -57,6 +59,24 @@ class ActionChunker:
             return True
         t0 = self._chunks[-1][0]
         return self.step(t0, now_ns + latency_ns) >= self.replan_steps
+
+    def guide_for(self, t0_ns: int, available_ns: float) -> tuple[np.ndarray, int, int] | None:
+        """Real-time chunking for a new chunk anchored at ``t0_ns`` and expected at
+        ``available_ns``: (the newest chunk's action at each new step (H, 64), its rows past
+        the end repeat its last; ``frozen``: the new steps it will have executed by then;
+        ``overlap``: the new steps guided toward it, ``H - replan_steps`` within what remains
+        of it). None without a chunk to continue."""
+        if not self._chunks:
+            return None
+        previous_t0, chunk, _ = self._chunks[-1]
+        k0 = max(0, int(round((t0_ns - previous_t0) / self.period_ns)))
+        remaining = self.horizon - k0
+        if remaining <= 0:
+            return None
+        overlap = min(self.horizon - self.replan_steps, remaining)
+        frozen = math.ceil((available_ns - t0_ns) / self.period_ns - 1e-6)
+        rows = np.concatenate([chunk[k0:], np.repeat(chunk[-1:], k0, axis=0)])
+        return rows, min(overlap, max(0, frozen)), overlap
 
     def command(self, now_ns: int) -> np.ndarray | None:
         """The command for the tick at ``now_ns``; None when no chunk covers it."""

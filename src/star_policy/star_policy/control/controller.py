@@ -91,6 +91,16 @@ class PolicyController:
                 return None
         return self.cache.snapshot(now_ns)
 
+    def rtc_guide(self, snapshot: Snapshot) -> tuple[np.ndarray, int, int] | None:
+        """Real-time chunking for the chunk about to be computed from ``snapshot``: the
+        executing chunk's absolute actions at its steps, frozen and overlapping step counts
+        (:meth:`ActionChunker.guide_for`; the delay from the measured latency)."""
+        with self._lock:
+            guide = self.chunker.guide_for(snapshot.observed_ns, snapshot.time_ns + self.latency_ns)
+            if guide is not None:
+                self.counts["rtc_guided"] += 1
+            return guide
+
     def deliver(self, relative: np.ndarray, snapshot: Snapshot, done_ns: int) -> str | None:
         """Accept a chunk computed from ``snapshot`` (finished at ``done_ns``); returns why it
         was refused, or None."""

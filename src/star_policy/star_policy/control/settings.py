@@ -38,6 +38,14 @@ class LockstepSettings:
 
 
 @dataclass(frozen=True)
+class RTCSettings:
+    """Real-time chunking (star_policy/model/rtc.py): each chunk continues the executing one."""
+
+    enabled: bool = False
+    max_guidance: float = 5.0       # the paper's beta: cap of the guidance weight
+
+
+@dataclass(frozen=True)
 class RemoteSettings:
     """How the node reaches a star-serve server (``server`` set; star_policy/serving/client.py)."""
 
@@ -61,6 +69,7 @@ class PolicySettings:
     limits: SafetyLimits = field(default_factory=SafetyLimits)
     lockstep: LockstepSettings = field(default_factory=LockstepSettings)
     remote: RemoteSettings = field(default_factory=RemoteSettings)
+    rtc: RTCSettings = field(default_factory=RTCSettings)
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> "PolicySettings":
@@ -89,6 +98,8 @@ class PolicySettings:
             data["lockstep"] = LockstepSettings(**data["lockstep"])
         if "remote" in data:
             data["remote"] = RemoteSettings(**data["remote"])
+        if "rtc" in data:
+            data["rtc"] = RTCSettings(**data["rtc"])
         if "max_age_s" in data:
             ages = {k: float(v) for k, v in data["max_age_s"].items()}
             if set(ages) != set(AGE_GROUPS):

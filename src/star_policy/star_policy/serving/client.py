@@ -19,6 +19,7 @@ import numpy as np
 import websockets
 from websockets.sync.client import ClientConnection, connect
 
+from ..model.policy import ChunkGuide
 from ..model.preprocessing import RawObservation
 from .protocol import observation_to_wire, packb, unpackb
 
@@ -88,7 +89,7 @@ class RemotePolicy:
             return dict(self.metadata)
 
     def infer(self, obs: RawObservation, *, seed: int | None = None,
-              num_steps: int | None = None) -> np.ndarray:
+              num_steps: int | None = None, rtc: ChunkGuide | None = None) -> np.ndarray:
         with self._lock:
             if self._ws is None:
                 now = self.clock_s()
@@ -97,7 +98,8 @@ class RemotePolicy:
                                       f"{self.backoff.next_try_s - now:.1f} s", True)
                 self._connect()
             try:
-                self._ws.send(packb(observation_to_wire(obs, seed=seed, num_steps=num_steps)))
+                self._ws.send(packb(observation_to_wire(obs, seed=seed, num_steps=num_steps,
+                                                        rtc=rtc)))
                 reply = self._ws.recv(timeout=self.timeout_s)
             except TimeoutError:
                 self._drop(f"no answer within {self.timeout_s:g} s")

@@ -9,8 +9,9 @@ observation dict a client sends is answered by one dict holding ``"actions"`` pl
 
 STAR's observation dict (ALOHA-style keys, as openpi's nested examples): ``images`` camera name
 -> uint8 (H, W, 3) RGB, ``tactile_images`` float32 (2, S, S, 3) when the model takes touch,
-``state`` float32 (64,), ``prompt`` the instruction; optional ``seed`` (int, the chunk's noise) and
-``num_steps`` (int, Euler steps). :func:`observation_from_wire` checks all of it and raises
+``state`` float32 (64,), ``prompt`` the instruction; optional ``seed`` (int, the chunk's noise),
+``num_steps`` (int, Euler steps) and ``rtc`` (real-time chunking: ``{"previous": float32 (H, 64),
+"frozen_steps": int, "overlap_steps": int, "max_guidance": float}``, model.policy.ChunkGuide). :func:`observation_from_wire` checks all of it and raises
 :class:`MalformedObservation` with one line naming what is wrong.
 """
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 
 from star_msgs_py.contract import STATE_DIM
 
+from ..model.policy import ChunkGuide
 from ..model.preprocessing import RawObservation
 
 PROTOCOL = "openpi-websocket/msgpack-numpy"
@@ -76,7 +78,7 @@ def decode_request(data: bytes | str) -> dict:
 
 
 def observation_to_wire(obs: RawObservation, *, seed: int | None = None,
-                        num_steps: int | None = None) -> dict:
+                        num_steps: int | None = None, rtc: ChunkGuide | None = None) -> dict:
     """The dict a client sends for one observation."""
     out: dict = {"images": {k: np.ascontiguousarray(v) for k, v in obs.images.items()},
                  "state": np.asarray(obs.state, dtype=np.float32), "prompt": obs.instruction}
@@ -86,6 +88,11 @@ def observation_to_wire(obs: RawObservation, *, seed: int | None = None,
         out["seed"] = int(seed)
     if num_steps is not None:
         out["num_steps"] = int(num_steps)
+    if rtc is not None:
+        out["rtc"] = {"previous": np.asarray(rtc.previous, dtype=np.float32),
+                      "frozen_steps": int(rtc.frozen_steps),
+                      "overlap_steps": int(rtc.overlap_steps),
+                      "max_guidance": float(rtc.max_guidance)}
     return out
 
 
@@ -103,10 +110,28 @@ def _array(obs: Mapping, key: str, kind: str, shape: tuple | None = None) -> np.
 _KINDS = {"u1": "uint8", "f4": "float32"}
 
 
-def observation_from_wire(obs: Mapping, cameras: tuple[str, ...], tactile_size: int | None
-                          ) -> tuple[RawObservation, dict]:
+def _guide(rtc, horizon: int) -> ChunkGuide:
+    if not isinstance(rtc, dict) or "previous" not in rtc:
+        raise MalformedObservation("'rtc' must be a dict with 'previous', 'frozen_steps', "
+                                   "'overlap_steps'")
+    previous = _array(rtc, "previous", "f4", (horizon, STATE_DIM))
+    if not np.isfinite(previous).all():
+        raise MalformedObservation("'rtc' 'previous' holds NaN or inf")
+    try:
+        frozen, overlap = int(rtc["frozen_steps"]), int(rtc["overlap_steps"])
+        beta = float(rtc.get("max_guidance", 5.0))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise MalformedObservation(f"'rtc' steps: {type(exc).__name__}: {exc}") from exc
+    if not 0 <= frozen <= overlap <= horizon or not beta >= 0:
+        raise MalformedObservation(f"'rtc' needs 0 <= frozen_steps <= overlap_steps <= {horizon} "
+                                   f"and max_guidance >= 0, got {frozen}, {overlap}, {beta}")
+    return ChunkGuide(previous, frozen, overlap, beta)
+
+
+def observation_from_wire(obs: Mapping, cameras: tuple[str, ...], tactile_size: int | None,
+                          horizon: int = 50) -> tuple[RawObservation, dict]:
     """Check a received observation dict against the model's inputs -> (raw observation,
-    ``{"seed": ..., "num_steps": ...}`` as given or None)."""
+    ``{"seed": ..., "num_steps": ..., "rtc": ChunkGuide}`` as given or None)."""
     need = ["images", "state", "prompt"] + (["tactile_images"] if tactile_size else [])
     missing = [k for k in need if k not in obs]
     if missing:
@@ -139,4 +164,5 @@ def observation_from_wire(obs: Mapping, cameras: tuple[str, ...], tactile_size: 
         options[key] = None if value is None else int(value)
     if options["num_steps"] is not None and not 1 <= options["num_steps"] <= 100:
         raise MalformedObservation(f"'num_steps' must be in 1..100, got {options['num_steps']}")
+    options["rtc"] = None if obs.get("rtc") is None else _guide(obs["rtc"], horizon)
     return RawObservation(checked, tactile, state, obs["prompt"]), options

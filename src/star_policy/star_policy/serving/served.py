@@ -40,12 +40,13 @@ class ServedPolicy:
 
     def answer(self, obs: Mapping) -> dict:
         """The answer dict; :class:`MalformedObservation` / ValueError for an unusable one."""
-        raw, options = observation_from_wire(obs, self.cameras, self.tactile_size)
+        raw, options = observation_from_wire(obs, self.cameras, self.tactile_size,
+                                             self.metadata["action_horizon"])
         with self._lock:
             start = time.monotonic()
             actions = self.policy.infer(raw.images, raw.tactile_images, raw.state,
                                         raw.instruction, seed=options["seed"],
-                                        num_steps=options["num_steps"])
+                                        num_steps=options["num_steps"], rtc=options["rtc"])
             infer_ms = (time.monotonic() - start) * 1e3
             self.answered += 1
         return {"actions": np.asarray(actions, dtype=np.float32), "state": raw.state.copy(),
