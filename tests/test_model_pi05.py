@@ -250,6 +250,21 @@ def test_converted_model_samples_the_actions_of_openpi(tmp_path):
         assert torch.all(got[..., PI05_ACTIONS:] == 0.0)   # padded dims: zero weights, masked
 
 
+def test_openpi_positions_skip_padding_and_missing_views():
+    from star_policy.model.vtla import VTLAModel
+    cfg = small_paper(**NO_TACTILE)
+    model = VTLAModel(cfg).eval()
+    obs = _observation(cfg)
+    with torch.no_grad():
+        prefix = model.embed_prefix(obs)
+    views = 3 * cfg.vision.tokens_per_view
+    assert prefix.positions[0, -1] == views + cfg.max_token_len - 1
+    assert prefix.positions[1, views - 1] == 2 * cfg.vision.tokens_per_view - 1   # one view missing
+    assert model.suffix_start(prefix).tolist() == [views + cfg.max_token_len,
+                                                   2 * cfg.vision.tokens_per_view + 5]
+    assert torch.equal(model.suffix_start(prefix.select_valid()), model.suffix_start(prefix))
+
+
 def test_sequence_positions_do_not_match_openpi(tmp_path):
     """The position convention matters: the same weights with ``sequence`` positions differ."""
     cfg = small_paper(**NO_TACTILE, token_positions="sequence")

@@ -174,9 +174,10 @@ class VTLAModel(nn.Module):
         return tokens
 
     def suffix_start(self, prefix: Tokens) -> int | torch.Tensor:
-        """The first action position: after the whole prefix, or (openpi) its last position + 1."""
+        """The first action position: after the whole prefix, or (openpi) its largest position + 1
+        (the same for a compacted prefix, which keeps the last real prompt token)."""
         if self.cfg.token_positions == "openpi":
-            return prefix.positions[:, -1] + 1
+            return prefix.positions.max(dim=1).values + 1
         return len(prefix)
 
     def embed_suffix(self, noisy_actions: torch.Tensor, tau: torch.Tensor,
