@@ -296,12 +296,13 @@ def test_every_tensor_but_the_tactile_parts_comes_from_pi05(tmp_path, capsys):
     assert torch.equal(state["decoder.expert.0.mlp_norm.modulation.bias"],
                        published[EXP + "layers.0.post_attention_layernorm.dense.bias"])
     assert torch.equal(state["action_out.weight"][:PI05_ACTIONS], -published["action_out_proj.weight"])
-    # The CLI: the same conversion, a summary line.
+    # The CLI: the same conversion in bf16, a summary line.
     assert main(["--input", str(tmp_path / "model.safetensors"), "--output", str(tmp_path / "cli"),
-                 "--config", str(_yaml(tmp_path, cfg))]) == 0
+                 "--config", str(_yaml(tmp_path, cfg)), "--dtype", "bfloat16"]) == 0
     assert f"{len(result.mapped)} tensors" in capsys.readouterr().out
-    assert torch.equal(load_checkpoint(tmp_path / "cli").model.state_dict()["embed_tokens.weight"],
-                       state["embed_tokens.weight"])
+    cli = load_checkpoint(tmp_path / "cli").model.state_dict()
+    assert cli["embed_tokens.weight"].dtype == torch.bfloat16
+    assert torch.equal(cli["embed_tokens.weight"], state["embed_tokens.weight"].bfloat16())
 
 
 def test_a_vtp_checkpoint_fills_the_tactile_vit(tmp_path):
