@@ -119,6 +119,10 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"({result.mapped_parameters:,} parameters) from pi0.5; {len(result.initialised)} "
           f"tactile tensors ({result.initialised_parameters:,} parameters) "
           f"{'from VTP + ' if args.vtp_checkpoint else ''}freshly initialised")
+    if args.tokenizer is None:
+        print("[convert-pi05] note: the built-in tokenizer's ids are not PaliGemma's; train and "
+              "run with PaliGemma's tokenizer.model (--tokenizer, sentencepiece_model) so the "
+              "ported embedding reads the prompt as pi0.5 did")
     return 0
 
 
