@@ -166,6 +166,8 @@ def test_hand_command_moves_actuated_and_coupled_joints():
     assert q["right_thumb_mcp"] == pytest.approx(1.2, abs=0.02)     # clamped to its limit
     assert q["right_thumb_ip"] == pytest.approx(1.32, abs=0.03)
     assert q["left_index_mcp"] == pytest.approx(0.0, abs=0.01)
+    at_limit = np.float32(1.6)                     # 1.6000000238: a limit sent as float32
+    assert sim.command_hand("left", ["left_index_mcp"], np.array([at_limit])).clamped == []
 
 
 def test_ee_command_reaches_a_reachable_target_and_approaches_an_unreachable_one():

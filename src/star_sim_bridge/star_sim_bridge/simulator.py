@@ -29,6 +29,7 @@ from .tasks.predicates import SceneQuery
 from .tasks.spec import TaskSpec, load_task
 
 _SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+_RANGE_SLACK_RAD = 1e-6   # a hand command this close outside its range clamps silently
 
 
 @dataclass(frozen=True)
@@ -141,8 +142,8 @@ class Simulation:
                 continue
             act = self._hand_act[side][index[name]]
             low, high = self.model.actuator_ctrlrange[act]
-            if not low <= value <= high:
-                clamped.append(name)
+            if not low - _RANGE_SLACK_RAD <= value <= high + _RANGE_SLACK_RAD:
+                clamped.append(name)     # (a limit sent as float32 lies 1e-7 past it: no news)
             self.data.ctrl[act] = min(max(value, low), high)
             applied.append(name)
         return HandCommandReport(applied, unknown, clamped)

@@ -34,6 +34,16 @@ def _hand_limits() -> tuple[np.ndarray, np.ndarray]:
     return low, high
 
 
+def within_hand_limits(command: np.ndarray) -> np.ndarray:
+    """``command`` (64,) with both hands' joints clipped into their ranges (a measured start
+    lies a hair past a limit, a posture plus its variation beyond it: the sim would clamp and
+    warn)."""
+    out = np.asarray(command, dtype=np.float64).copy()
+    for side in SIDES:
+        out[HAND_SLICES[side]] = np.clip(out[HAND_SLICES[side]], *_hand_limits())
+    return out
+
+
 PARTS = {f"{side}_{part}": (EE_SLICES if part == "ee" else HAND_SLICES)[side]
          for side in SIDES for part in ("ee", "hand")}
 
@@ -112,10 +122,7 @@ class Script:
         if unknown:
             raise ValueError(f"unknown script targets {sorted(unknown)}; known: {sorted(PARTS)}")
         self.phases = phases
-        self.command = check_vector(start, what="script start").astype(np.float64).copy()
-        for side in SIDES:      # a measured start may lie a hair past a limit: hold it inside
-            self.command[HAND_SLICES[side]] = np.clip(self.command[HAND_SLICES[side]],
-                                                      *_hand_limits())
+        self.command = within_hand_limits(check_vector(start, what="script start"))
         self.index = 0
         self.failure: str | None = None
         self._from = self.command.copy()
@@ -171,4 +178,5 @@ class Script:
                 self.index += 1
             self._from = self.command.copy()
             self._start_phase(obs)
+        self.command = within_hand_limits(self.command)
         return self.command.astype(np.float32)
