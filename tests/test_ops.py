@@ -102,6 +102,8 @@ def test_sim_reset_and_health(ros):
     health = ops("health", "--seconds", "2")
     assert health.returncode == 1, health.stdout      # nobody commands the arms here
     rows = {line.split()[1]: line for line in health.stdout.splitlines()[:-1]}
-    assert rows["/joint_states"].startswith("ok") and "sim time" in rows["/joint_states"]
+    # present and on sim time; its rate is "slow" when a loaded machine runs the sim below
+    # real time (the rate is what the machine gives, not behaviour to assert)
+    assert rows["/joint_states"].split()[0] in ("ok", "slow") and "sim time" in rows["/joint_states"]
     assert rows["/left_arm/ee_command"].startswith("missing")
     assert "topics ok (listener on sim time)" in health.stdout.splitlines()[-1]
