@@ -13,12 +13,10 @@ from star_sim_bridge.expert.script import (MAX_EE_SPEED_M_S, Observation, Phase,
 from star_sim_bridge.simulator import Simulation
 
 
-def test_book_expert_tips_grasps_draws_out_and_stands_the_book():
-    # seed 0: the target stands in the middle slot, neighbours on both sides (the right hand)
-    sim = Simulation(SimConfig.load(None, task="stacked_book_retrieval", seed=0, realtime=False,
-                                    render={"width": 64, "height": 64}))
-    first = observe(sim, 0.0)
-    expert = plan_episode(sim.task, 0, first, variation_seed=1)
+def play(sim: Simulation, first, seconds: float):
+    """The task's expert (variation seed 1) played from ``first`` with command jitter: (expert,
+    final episode status, the phases it went through in order)."""
+    expert = plan_episode(sim.task, sim.seed, first, variation_seed=1)
     phases = []
 
     def act(obs):
@@ -27,7 +25,17 @@ def test_book_expert_tips_grasps_draws_out_and_stands_the_book():
             phases.append(expert.phase)
         return command
 
-    status = rollout(sim, act, 40.0, jitter_rng=np.random.default_rng(0), done=lambda: expert.done)
+    status = rollout(sim, act, seconds, jitter_rng=np.random.default_rng(0),
+                     done=lambda: expert.done)
+    return expert, status, phases
+
+
+def test_book_expert_tips_grasps_draws_out_and_stands_the_book():
+    # seed 0: the target stands in the middle slot, neighbours on both sides (the right hand)
+    sim = Simulation(SimConfig.load(None, task="stacked_book_retrieval", seed=0, realtime=False,
+                                    render={"width": 64, "height": 64}))
+    first = observe(sim, 0.0)
+    expert, status, phases = play(sim, first, 40.0)
     assert expert.done and status.sequence == "1111"          # pull, grasp, retrieve, place
     assert "attempt 1: pull" in phases and "attempt 1: grasp" in phases
     poses = dict(zip([o["name"] for o in sim.task.objects], sim.object_poses()))
@@ -43,16 +51,7 @@ def test_earbud_expert_grasps_rolls_over_and_releases_the_earbud():
     sim = Simulation(SimConfig.load(None, task="earbud_flipping", seed=0, realtime=False,
                                     render={"width": 64, "height": 64}))
     first = observe(sim, 0.0)
-    expert = plan_episode(sim.task, 0, first, variation_seed=1)
-    phases = []
-
-    def act(obs):
-        command = expert.action(obs)
-        if not phases or phases[-1] != expert.phase:
-            phases.append(expert.phase)
-        return command
-
-    status = rollout(sim, act, 30.0, jitter_rng=np.random.default_rng(0), done=lambda: expert.done)
+    expert, status, phases = play(sim, first, 30.0)
     assert expert.done and status.sequence == "111"           # grasp, rotate, release
     assert "attempt 1: roll" in phases and "attempt 2: reach" not in phases
     earbud = sim.object_poses()[0]
