@@ -285,15 +285,8 @@ class Trainer:
                         {**_window_means(window), "s_per_step": elapsed / len(window),
                          "data_fraction": data_time / max(elapsed, 1e-9)})}
                     history.append(record)
-                    metrics.write(json.dumps(record) + "\n")
-                    metrics.flush()
-                    for key, value in record.items():
-                        if key != "step":
-                            board.add_scalar(key, value, done)
-                    board.flush()
-                    bar.set_postfix(loss=f"{record['loss']:.4g}", refresh=False)
-                    text = "[train] " + " ".join(f"{k} {v:.4g}" for k, v in record.items())
-                    bar.write(text) if self.progress else self.log(text)
+                    write_record(record, metrics, board, bar,
+                                 self.log if not self.progress else None, "[train]")
                     window, data_time, tic = [], 0.0, time.perf_counter()
                 bar.update(1)
                 if done % c.run.save_every == 0 or done == steps:
@@ -352,6 +345,22 @@ def _tensorboard(directory: Path):
     """A TensorBoard event writer (torch's SummaryWriter; needs the ``tensorboard`` package)."""
     from torch.utils.tensorboard import SummaryWriter     # imports tensorboard: only when training
     return SummaryWriter(str(directory))
+
+
+def write_record(record: dict[str, float], metrics, board, bar, log: Callable[[str], None] | None,
+                 prefix: str) -> None:
+    """One log period's ``record`` (``step`` and metrics) to metrics.jsonl, TensorBoard, the
+    progress bar's postfix, and as one text line (to ``log``, or above the bar when None)."""
+    metrics.write(json.dumps(record) + "\n")
+    metrics.flush()
+    step = record["step"]
+    for key, value in record.items():
+        if key != "step":
+            board.add_scalar(key, value, step)
+    board.flush()
+    bar.set_postfix(loss=f"{record['loss']:.4g}", refresh=False)
+    text = f"{prefix} " + " ".join(f"{k} {v:.4g}" for k, v in record.items())
+    bar.write(text) if log is None else log(text)
 
 
 def _window_means(window: list[dict[str, float]]) -> dict[str, float]:

@@ -20,7 +20,6 @@ policy recipe's file format (config.py); ``model.ablation``, ``data.normalizatio
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import shutil
@@ -41,7 +40,7 @@ from .config import TrainConfig
 from .data import StepBatchSampler
 from .plots import LOSS_CURVE_FILE, plot_loss_curves
 from .trainer import (CONFIG_FILE, METRICS_FILE, TENSORBOARD_DIR, TrainResult, _one_thread,
-                      _tensorboard, _window_means, learning_rate, step_generator)
+                      _tensorboard, _window_means, learning_rate, step_generator, write_record)
 from .vtp_data import VTPPairDataset
 
 VTP_WEIGHTS = "vtp.safetensors"
@@ -141,15 +140,8 @@ class VTPTrainer:
                     record = {"step": done, **_window_means(window),
                               "s_per_step": (time.perf_counter() - tic) / len(window)}
                     history.append(record)
-                    metrics.write(json.dumps(record) + "\n")
-                    metrics.flush()
-                    for key, value in record.items():
-                        if key != "step":
-                            board.add_scalar(key, value, done)
-                    board.flush()
-                    bar.set_postfix(loss=f"{record['loss']:.4g}", refresh=False)
-                    text = "[vtp] " + " ".join(f"{k} {v:.4g}" for k, v in record.items())
-                    bar.write(text) if self.progress else self.log(text)
+                    write_record(record, metrics, board, bar,
+                                 self.log if not self.progress else None, "[vtp]")
                     window, tic = [], time.perf_counter()
                 bar.update(1)
                 if done % c.run.save_every == 0 or done == steps:
