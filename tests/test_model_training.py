@@ -194,3 +194,31 @@ def test_vtp_initialisation(tmp_path):
                                                   "encoder": {"width": 48, "mlp_dim": 96}}}))
     with pytest.raises(CheckpointMismatchError, match="vit.patch_embed.weight"):
         wider.initialize_for_training()
+
+
+def test_training_drops_the_tokens_nothing_attends_to_without_changing_the_flow_loss():
+    """compute_loss runs the backbone on the prefix without inactive tactile patches and prompt
+    padding (as sampling does); the flow loss equals the one over the whole prefix, and only the
+    patch tokens the backbone holds predict future touch."""
+    model = tiny_model().eval()
+    obs = observation(model.cfg, batch=3, fraction=0.1, seed=5)
+    actions = torch.randn(3, 50, 64, generator=torch.Generator().manual_seed(6))
+    noise = torch.randn(3, 50, 64, generator=torch.Generator().manual_seed(7))
+    tau = torch.tensor([0.2, 0.5, 0.9])
+    future = _future_forces(3, seed=8)
+    with torch.no_grad():
+        compact = model.compute_loss(obs, actions, future, noise=noise, tau=tau)
+        mask = model.action_mask
+        noisy, target = interpolate(actions * mask, noise * mask, tau)
+        prefix = model.embed_prefix(obs)
+        assert int(prefix.valid.sum(dim=1).max()) < len(prefix)       # something is dropped
+        _, velocity = model._joint(prefix, noisy, tau)
+        whole = (velocity - target).pow(2)[..., mask].mean()
+    assert float(compact["flow"]) == pytest.approx(float(whole), rel=1e-5)
+    inactive = ~obs.tactile_gate                                    # touch at inactive patches
+    hot = future.clone()                                            # does not enter the loss
+    at_inactive = inactive[:, :, torch.from_numpy(default_layout().taxel_patch)]   # (B, 2, 268)
+    hot[at_inactive[:, :, None].expand_as(hot)] = 9.0
+    with torch.no_grad():
+        changed = model.compute_loss(obs, actions, hot, noise=noise, tau=tau)
+    assert torch.equal(changed["future_tactile"], compact["future_tactile"])

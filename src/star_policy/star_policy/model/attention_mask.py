@@ -81,13 +81,18 @@ class Tokens:
         return Tokens(*(torch.cat([getattr(first, f), getattr(second, f)], dim=1)
                         for f in ("embeddings", "kind", "hand", "positions", "valid")))
 
-    def select_valid(self) -> "Tokens":
+    def valid_order(self) -> torch.Tensor:
+        """(B, K) indices of each sample's valid tokens in order, then of invalid ones up to the
+        batch's largest valid count K (what :meth:`select_valid` keeps)."""
+        count = int(self.valid.sum(dim=1).max())
+        return torch.argsort((~self.valid).to(torch.int8), dim=1, stable=True)[:, :count]
+
+    def select_valid(self, order: torch.Tensor | None = None) -> "Tokens":
         """Drop tokens no query may attend to (exact: they influence nothing but themselves).
 
         Samples keep their own valid tokens in order, right-padded to the batch's largest count.
         """
-        count = int(self.valid.sum(dim=1).max())
-        order = torch.argsort((~self.valid).to(torch.int8), dim=1, stable=True)[:, :count]
+        order = self.valid_order() if order is None else order
         emb = torch.gather(self.embeddings, 1,
                            order[..., None].expand(-1, -1, self.embeddings.shape[-1]))
         return Tokens(emb, *(torch.gather(t, 1, order)

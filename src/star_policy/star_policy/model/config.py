@@ -23,13 +23,19 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class ViTConfig:
-    """A ViT encoder: patch size, width, depth, MLP width and heads."""
+    """A ViT encoder: patch size, width, depth, MLP width and heads.
+
+    ``stem``: how pixels become patch tokens: "patch" (one strided convolution, SigLIP / MAE) or
+    "conv" (a stack of stride-2 3x3 convolutions down to the same grid, Xiao et al. 2021: learns
+    from far fewer images, what a policy trained from scratch on a few dozen demonstrations needs).
+    """
 
     patch_size: int
     width: int
     depth: int
     mlp_dim: int
     num_heads: int
+    stem: str = "patch"
 
 
 @dataclass(frozen=True)
@@ -167,6 +173,12 @@ class ModelConfig:
                                 f"{vit.patch_size}")
             if vit.width % vit.num_heads:
                 problems.append(f"{name}.encoder.width must be a multiple of num_heads")
+            if vit.stem not in VIT_STEMS:
+                problems.append(f"{name}.encoder.stem must be one of {list(VIT_STEMS)}, got "
+                                f"{vit.stem!r}")
+            elif vit.stem == "conv" and vit.patch_size & (vit.patch_size - 1):
+                problems.append(f"{name}.encoder.stem conv needs a power-of-two patch_size, got "
+                                f"{vit.patch_size}")
         if self.tactile.encoder.width % 4:
             problems.append("tactile.encoder.width must be a multiple of 4 (2D sin-cos embedding)")
         unknown = [c for c in self.vision.cameras if c not in CAMERAS]
@@ -247,7 +259,8 @@ _NESTED = {
     (ModelConfig, "recipe"): RecipeConfig,
 }
 
-PRESETS = ("tiny", "cpu", "paper")
+PRESETS = ("tiny", "sim", "cpu", "paper")
+VIT_STEMS = ("patch", "conv")
 TOKEN_POSITIONS = ("sequence", "openpi")
 DEFAULT_PRESET = "cpu"
 

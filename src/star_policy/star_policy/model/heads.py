@@ -1,12 +1,15 @@
 """Sparse future tactile prediction (paper Sec. IV-B): per-hand MLP heads on the backbone's
 outputs of the tactile patch tokens (not the global token) predict, patch-wise, the normal-force
-channel of the tactile image at future steps (T_S = {10, ..., 50}; DFTP: {1, ..., 5}).
+channel of the tactile image at future steps (T_S = {10, ..., 50}; DFTP: {1, ..., 5}). With the
+sparse-tactile recipe the backbone holds only the activated patch tokens (inactive ones are
+masked for every query, so the backbone drops them, as in sampling): those are the tokens that
+predict; without it (w/o STTR) every patch does.
 
 Targets are rendered from future taxel forces (B, 2, H, 268) with the taxel layout
 (star_msgs_py.taxels): the normal-force channel (newtons / ``force_scale_n``) cut into the same
 16x16 patches the encoder sees. The loss is the paper's (Sec. IV-B, L_future): the squared L2
-error of each patch, i.e. summed over its 256 pixels, averaged over the patches that hold taxels
-(the others are zero by construction), the future steps, hands and batch. The paper adds it to
+error of each patch, i.e. summed over its 256 pixels, averaged over the predicting patches that
+hold taxels (the others are zero by construction), the future steps, hands and batch. The paper adds it to
 the flow loss unweighted (``recipe.future_tactile_weight`` 1.0). A mean over the pixels instead
 would be 1/256 of it: with sparse contact its gradient on the backbone faded to 0.6 % of the
 flow's within 150 ``tiny`` steps, so SFTP and "w/o SFTP" trained nearly the same model.
@@ -69,7 +72,13 @@ class ForcePatchTargets(nn.Module):
         padded = torch.cat([forces.float(), forces.new_zeros(*forces.shape[:-1], 1).float()], -1)
         return padded[..., self.patch_pixel_taxel] / self.force_scale
 
-    def loss(self, predicted: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-        """Squared L2 error per patch (summed over its pixels), mean over taxel patches."""
+    def loss(self, predicted: torch.Tensor, target: torch.Tensor,
+             present: torch.Tensor | None = None) -> torch.Tensor:
+        """Squared L2 error per patch (summed over its pixels), mean over the taxel patches whose
+        token the backbone holds (``present`` (B, 2, P) bool; default all); 0 if there are none."""
         err = (predicted.float() - target).pow(2).sum(dim=-1)         # (B, 2, T, P)
-        return err[..., self.patch_has_taxel].mean()
+        counted = self.patch_has_taxel.expand(*err.shape[:2], -1)
+        if present is not None:
+            counted = counted & present
+        weight = counted[:, :, None, :].expand_as(err).to(err.dtype)
+        return (err * weight).sum() / weight.sum().clamp(min=1.0)

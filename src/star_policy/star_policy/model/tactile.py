@@ -42,7 +42,7 @@ class TactileEncoder(nn.Module):
 
     def forward(self, tactile: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor]:
         b = tactile.shape[0]
-        dtype = self.vit.patch_embed.weight.dtype
+        dtype = next(self.vit.parameters()).dtype
         images = to_pixels(tactile.flatten(0, 1), self.channel_scale).to(dtype)
         tokens = self.vit.patchify(images) + self.pos_embed.to(dtype)
         if self.global_tokens is not None:

@@ -30,12 +30,30 @@ class ViTBlock(nn.Module):
         return x + self.fc2(F.gelu(self.fc1(self.norm2(x)), approximate="tanh"))
 
 
+def conv_stem(in_channels: int, width: int, patch_size: int) -> nn.Sequential:
+    """log2(patch_size) stride-2 3x3 convolutions (GroupNorm + GELU between), channels doubling up
+    to ``width``: the same (H/p, W/p) token grid as a p x p patch embedding."""
+    steps = patch_size.bit_length() - 1
+    channels = [in_channels] + [max(16, width >> (steps - 1 - i)) for i in range(steps - 1)] + [width]
+    layers: list[nn.Module] = []
+    for i in range(steps):
+        layers.append(nn.Conv2d(channels[i], channels[i + 1], 3, stride=2, padding=1))
+        if i < steps - 1:
+            layers += [nn.GroupNorm(1, channels[i + 1]), nn.GELU(approximate="tanh")]
+    return nn.Sequential(*layers)
+
+
 class ViTEncoder(nn.Module):
-    """Conv patch embedding plus ``depth`` blocks and a final LayerNorm; positions are added by the caller."""
+    """Patch embedding (one strided convolution, or a convolutional stem) plus ``depth`` blocks
+    and a final LayerNorm; positions are added by the caller."""
 
     def __init__(self, cfg: ViTConfig, in_channels: int = 3):
         super().__init__()
-        self.patch_embed = nn.Conv2d(in_channels, cfg.width, cfg.patch_size, stride=cfg.patch_size)
+        if cfg.stem == "conv":
+            self.patch_embed = conv_stem(in_channels, cfg.width, cfg.patch_size)
+        else:
+            self.patch_embed = nn.Conv2d(in_channels, cfg.width, cfg.patch_size,
+                                         stride=cfg.patch_size)
         self.blocks = nn.ModuleList(ViTBlock(cfg.width, cfg.mlp_dim, cfg.num_heads)
                                     for _ in range(cfg.depth))
         self.norm = nn.LayerNorm(cfg.width, eps=1e-6)

@@ -188,9 +188,12 @@ class VTLAModel(nn.Module):
         return _action_tokens(emb, start), cond
 
     # -- velocity -------------------------------------------------------------------------------
-    def _joint(self, prefix: Tokens, noisy_actions: torch.Tensor, tau: torch.Tensor):
-        """Prefix and suffix through the decoder together: (prefix outputs, velocity)."""
-        suffix, cond = self.embed_suffix(noisy_actions, tau, self.suffix_start(prefix))
+    def _joint(self, prefix: Tokens, noisy_actions: torch.Tensor, tau: torch.Tensor,
+               start: int | torch.Tensor | None = None):
+        """Prefix and suffix through the decoder together: (prefix outputs, velocity); the
+        actions' positions from ``start`` (default: after this prefix)."""
+        start = self.suffix_start(prefix) if start is None else start
+        suffix, cond = self.embed_suffix(noisy_actions, tau, start)
         everything = Tokens.cat(prefix.bookkeeping(), suffix.bookkeeping())
         prefix_out, suffix_out, _ = self.decoder(
             prefix.embeddings, suffix.embeddings, self._mask(everything, everything),
@@ -257,8 +260,10 @@ class VTLAModel(nn.Module):
         noise = noise * self.action_mask
         tau = sample_time(b, c.flow, self.device) if tau is None else tau.float()
         noisy, target = interpolate(actions, noise, tau)
-        prefix = self.embed_prefix(obs)
-        prefix_out, velocity = self._joint(prefix, noisy, tau)
+        full = self.embed_prefix(obs)
+        order = full.valid_order()        # as in sampling: the tokens nothing may attend to go
+        prefix = full.select_valid(order)
+        prefix_out, velocity = self._joint(prefix, noisy, tau, self.suffix_start(full))
         per_step = (velocity - target).pow(2)[..., self.action_mask].mean(dim=-1)   # (B, H)
         if action_valid is None:
             flow = per_step.mean()
@@ -278,10 +283,13 @@ class VTLAModel(nn.Module):
                 raise NonFiniteError("future_tactile_forces hold NaN or inf")
             steps = torch.as_tensor(c.recipe.future_steps, device=self.device) - 1
             target_patches = self.force_targets(future_tactile_forces[:, :, steps])
-            patch_tokens = prefix_out[:, prefix.kind[0] == TokenKind.TACTILE_PATCH]
-            predicted = self.future_tactile(patch_tokens.reshape(b, NUM_HANDS, -1,
-                                                                 patch_tokens.shape[-1]))
-            tactile = self.force_targets.loss(predicted, target_patches)
+            width = prefix_out.shape[-1]
+            outputs = prefix_out.new_zeros(b, len(full), width).scatter(
+                1, order[..., None].expand(-1, -1, width), prefix_out)
+            is_patch = full.kind[0] == TokenKind.TACTILE_PATCH
+            predicted = self.future_tactile(outputs[:, is_patch].reshape(b, NUM_HANDS, -1, width))
+            present = full.valid[:, is_patch].reshape(b, NUM_HANDS, -1)
+            tactile = self.force_targets.loss(predicted, target_patches, present)
             out["future_tactile"] = tactile
             out["loss"] = flow + c.recipe.future_tactile_weight * tactile
         return out
