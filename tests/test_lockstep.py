@@ -3,7 +3,6 @@ topics), so a trial's command stream depends only on the checkpoint, the seed an
 seed; a chunk that takes long here holds physics at its request + latency; a policy that never
 permits makes the sim warn once and run free."""
 import json
-import threading
 import time
 from pathlib import Path
 
@@ -11,13 +10,9 @@ import numpy as np
 from rclpy.parameter import Parameter
 
 from policy_fixtures import tiny_checkpoint
-from star_msgs_py import contract
-from star_msgs_py.contract import SIDES
 from star_msgs_py.joint_codec import decode_named_positions
 from star_msgs_py.lockstep_codec import Permit
 from star_msgs_py.pose_codec import decode_pose
-from star_msgs_py.qos import subscriber_qos
-from star_msgs_py.stamps import stamp_to_ns
 from star_policy.evaluation import cli as eval_cli
 from star_policy.evaluation.runner import TrialRunner
 from star_policy.infer_node import PolicyNode
@@ -37,28 +32,12 @@ def lockstep_policy(session, ckpt, **extra):
     return session.add(PolicyNode(context=session.context, parameter_overrides=params))
 
 
-class CommandLog:
-    """Every command the probe receives: (contract key, stamp ns, values)."""
-
-    def __init__(self, node):
-        self.entries, self._lock = [], threading.Lock()
-        for side in SIDES:
-            for key, decode in ((f"{side}_arm/ee_command", decode_pose),
-                                (f"{side}_hand/joint_command", lambda m: decode_named_positions(m)[1])):
-                spec = contract.topic(key)
-                node.create_subscription(contract.message_class(spec.msg_type), spec.name,
-                                         lambda m, k=key, d=decode: self._add(k, m, d),
-                                         subscriber_qos(spec))
-
-    def _add(self, key, msg, decode):
-        with self._lock:
-            self.entries.append((key, stamp_to_ns(msg.header.stamp), np.asarray(decode(msg))))
-
-    def stream(self, start_ns, end_ns):
-        """Commands stamped within [start, end], relative to start, sorted."""
-        with self._lock:
-            picked = [(k, t - start_ns, v) for k, t, v in self.entries if start_ns <= t <= end_ns]
-        return sorted(picked, key=lambda e: (e[1], e[0]))
+def decoded(commands):
+    """A trial's command stream (TrialRunner.last_commands) as (key, stamp relative to the
+    episode start, values), sorted."""
+    decode = {"ee_command": decode_pose, "joint_command": lambda m: decode_named_positions(m)[1]}
+    out = [(k, t, np.asarray(decode[k.split("/")[1]](m))) for k, t, m in commands]
+    return sorted(out, key=lambda e: (e[1], e[0]))
 
 
 def test_gate_waits_for_permit_and_commands_then_gives_up_once():
@@ -84,14 +63,13 @@ def test_lockstep_trials_repeat_command_for_command(tmp_path):
     ckpt = tiny_checkpoint(tmp_path / "ckpt")
     seconds = 1.0
     with SimSession(task=TASK, seed=3, render_size=64, lockstep=True) as session:
-        log = CommandLog(session.probe)
         policy = lockstep_policy(session, ckpt)
         runner = TrialRunner(session, lockstep=True)
         streams, results = [], []
         for seed in (3, 4, 3):
             result = runner.trial(TASK, seed, seconds)
             start = result.status.episode_start_ns
-            streams.append(log.stream(start, start + int(seconds * 1e9)))
+            streams.append([(k, t - start, v) for k, t, v in decoded(runner.last_commands)])
             results.append(result)
         used = [t.first_command_ns - t.snapshot_ns for t in policy.controller.timings
                 if t.first_command_ns is not None]
@@ -102,8 +80,12 @@ def test_lockstep_trials_repeat_command_for_command(tmp_path):
     ticks = sorted({t for _, t, _ in first})
     grid = [round(k * 1e9 / 30) for k in range(31)]
     assert set(ticks) <= set(grid) and ticks == grid[grid.index(ticks[0]):][:len(ticks)]
-    assert ticks[-1] >= grid[29]                                 # no tick skipped to the end
+    assert ticks[-1] == grid[30]             # up to the tick at the trial's end, none after it
+    assert all(sum(u == t for _, u, _ in first) == 4 for t in ticks)   # every topic, every tick
     assert [(k, t) for k, t, _ in again] == [(k, t) for k, t, _ in first]
+    for r in (results[0], results[2]):       # the count and sim time are of that stream too
+        assert r.commands == sum(k == "left_arm/ee_command" for k, _, _ in first)
+        assert r.sim_s == seconds
     for (_, _, a), (_, _, b) in zip(first, again):
         np.testing.assert_array_equal(a, b)                     # bit for bit
     left = [v for k, _, v in first if k == "left_arm/ee_command"]
