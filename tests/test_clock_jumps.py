@@ -19,7 +19,8 @@ from policy_fixtures import tiny_checkpoint
 from recorder_helpers import TrafficPublisher, call_trigger, recorder_parameters
 from test_glove_node import EE_POSE, SIDE, TRACKER, Operator
 from test_recorder import read_mcap
-from star_msgs_py.clock_jumps import ACTIVATED, BACKWARD, DEACTIVATED, classify
+from star_msgs_py.clock_jumps import (ACTIVATED, BACKWARD, DEACTIVATED, NEW_SOURCE, POLL_S,
+                                      STAMPS, classify, watch_clock_jumps)
 from star_msgs_py.contract import TOPICS, topic
 from star_msgs_py.pose_codec import decode_pose, encode_pose
 from star_msgs_py.joint_codec import encode_joint_state
@@ -223,12 +224,11 @@ def test_the_glove_node_reanchors_the_arm_after_the_clock_jumps_back(ros, sim_cl
         operator.stop()
 
 
-@pytest.mark.xfail(strict=False, reason="known race, under investigation: in 1 of 3 full-suite "
-                   "runs the expert node's clock-jump callback did not fire after the sim "
-                   "restart and the expert went on with the old plan")
 def test_the_expert_plays_the_restarted_sims_episode(ros, sim_process):
-    """The restarted sim's first episode starts at the same sim time as the old one's: without
-    the jump callback the expert would go on with the old plan (its clock in the "future")."""
+    """The restarted sim's first episode starts at the same sim time as the old one's: unless the
+    expert sees the restart it goes on with the old plan. Which sign it sees first depends on
+    the load: its clock jumping back, a stamp going back, or (when the new sim was heard only
+    after its time had passed the old) the new /clock publisher; it starts afresh once."""
     from star_sim_bridge.expert_node import ExpertNode
 
     log = ros.subscribe("/rosout", Log, 200)
@@ -237,6 +237,9 @@ def test_the_expert_plays_the_restarted_sims_episode(ros, sim_process):
     sim_process.start()
     expert = ros.add(ExpertNode(context=ros.context, parameter_overrides=[
         Parameter("use_sim_time", value=True)]))
+
+    def lines(text):
+        return [m.msg for m in log.messages if m.name == expert.get_name() and text in m.msg]
     ros.wait_until(lambda: expert.playing is not None and len(commands) >= 10, timeout=120.0,
                    what="the expert playing the first sim's episode")
     first_start = expert.playing
@@ -244,13 +247,74 @@ def test_the_expert_plays_the_restarted_sims_episode(ros, sim_process):
                    and stamp_to_ns(joints.last.header.stamp) > first_start + 2e9, timeout=60.0,
                    what="2 s of the episode")
     sim_process.stop()
-    old_end = stamp_to_ns(joints.last.header.stamp)
-    commands.clear()
     sim_process.start()
-    ros.wait_until(lambda: any(stamp_to_ns(m.header.stamp) < old_end - 1e9
-                               for m in commands.messages), timeout=120.0,
-                   what="a command stamped in the restarted sim's time")
-    plays = [m.msg for m in log.messages if m.name == expert.get_name() and "playing" in m.msg]
-    jumps = [m.msg for m in log.messages if m.name == expert.get_name() and "jumped back" in m.msg]
-    assert len(plays) == 2 and len(jumps) == 1, (plays, jumps)
+    ros.wait_until(lambda: len(lines("playing")) >= 2, timeout=120.0,
+                   what="the expert planning the restarted sim's episode")
+    commands.clear()
+    ros.wait_until(lambda: len(commands) >= 10, timeout=60.0, what="commands of the new plan")
+    plays, restarts = lines("playing"), lines("(sim restarted?)")
+    assert len(plays) == 2 and len(restarts) == 1, (plays, restarts)
+    assert "plans afresh" in restarts[0]
     assert expert.playing == first_start            # the same start stamp, planned afresh
+
+
+class Watched:
+    """A plain node on sim time whose ClockWatch restarts are counted."""
+
+    def __init__(self, ros, name):
+        self.ros = ros
+        self.node = ros.node(name, parameter_overrides=[Parameter("use_sim_time", value=True)])
+        self.jumps = []
+        self.watch = watch_clock_jumps(self.node, lambda jump: self.jumps.append(jump) or "ok")
+
+    def now(self):
+        return self.node.get_clock().now().nanoseconds
+
+    def polled(self, times=2):
+        """Wait until the watch looked the /clock publishers up ``times`` more times."""
+        target = self.watch.polls + times
+        self.ros.wait_until(lambda: self.watch.polls >= target, 20.0, "publisher look-ups")
+
+
+def replace_clock(ros, old, sim_clock, start_s):
+    """The old /clock publisher gone (its process ended), a new one publishing from start_s."""
+    old.stop()
+    ros.probe.destroy_publisher(old.pub)
+    return sim_clock(start_s)
+
+
+def test_a_new_clock_publisher_ahead_of_the_old_time_is_a_restart(ros, sim_clock):
+    """The restarted sim heard only once its time had passed the old one: no backward jump, but
+    the /clock publisher was replaced: one restart, reported as such."""
+    old = sim_clock(100.0)
+    watched = Watched(ros, "watched_source")
+    ros.wait_until(lambda: watched.now() > 100e9, 20.0, "sim time")
+    watched.polled()                                 # the old publisher is the one followed
+    replace_clock(ros, old, sim_clock, 150.0)        # ahead of the old time
+    ros.wait_until(lambda: watched.jumps, 20.0, "the restart reported")
+    ros.wait_until(lambda: watched.now() > 150e9, 20.0, "the new time")
+    watched.polled()
+    assert [j.kind for j in watched.jumps] == [NEW_SOURCE]
+
+
+def test_a_stamp_going_back_is_a_restart_and_its_clock_jump_the_same_one(ros, sim_clock):
+    """A restarted sim's sample can arrive before its first /clock: reported from the stamp; the
+    clock jumping back from where it stood then, and the new publisher, are the same restart.
+    A later jump back is a new one."""
+    old = sim_clock(100.0)
+    watched = Watched(ros, "watched_stamps")
+    ros.wait_until(lambda: watched.now() > 100e9, 20.0, "sim time")
+    watched.watch.stamp("joint_states", watched.now())
+    old.stop()                                       # the old sim is gone: its clock stands
+    watched.polled()                                 # (its last message taken)
+    watched.watch.stamp("joint_states", 1_000_000_000)   # the new sim's first sample
+    assert [j.kind for j in watched.jumps] == [STAMPS] and watched.jumps[0].back_ns > 99e9
+    assert watched.jumps[0].source == "joint_states" and watched.jumps[0].delta_ns == 0
+    watched.watch.stamp("joint_states", 1_100_000_000)
+    new = replace_clock(ros, old, sim_clock, 1.0)    # its clock, behind the old
+    ros.wait_until(lambda: watched.now() < 50e9, 20.0, "the new time")
+    watched.polled(3)
+    assert len(watched.jumps) == 1
+    new.jump_to(0.5)
+    ros.wait_until(lambda: len(watched.jumps) == 2, 20.0, "the next jump")
+    assert watched.jumps[1].kind == BACKWARD

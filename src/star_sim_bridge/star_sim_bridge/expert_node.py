@@ -14,7 +14,10 @@ through ``playing`` (the episode start being played), ``executing`` (a threading
 while the expert acts) and ``refused`` (episode start and reason of the last refusal). When the
 node clock jumps back (a restarted sim: its first episode may carry the old one's start stamp)
 the episode, its plan and the observations are dropped and the next status plans afresh (one
-log line, :mod:`star_msgs_py.clock_jumps`).
+log line, :mod:`star_msgs_py.clock_jumps`); so too when a status, hold or observation is
+stamped before the previous one of its stream, or a new ``/clock`` publisher replaced the old
+one ahead of its time (a restart the node did not hear as a jump: it heard the new sim only
+after the new sim time had passed the old).
 """
 from __future__ import annotations
 
@@ -97,17 +100,21 @@ class ExpertNode(Node):
         return "the episode and its plan dropped; the next episode status plans afresh"
 
     def _remember(self, key: str, msg) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
+        self._clock_jumps.stamp(key, stamp)      # stamped before the last: a restarted sim
         with self._lock:
-            self._latest[key] = (stamp_to_ns(msg.header.stamp), msg)
+            self._latest[key] = (stamp, msg)
         if self.ticker is not None:
             self._advance()
 
     def _on_hold(self, msg) -> None:
         try:
-            self.ticker.follow(decode_hold(msg))
+            hold = decode_hold(msg)
         except ContractError as exc:
             self.get_logger().warning(f"lockstep hold rejected: {exc}", throttle_duration_sec=2.0)
             return
+        self._clock_jumps.stamp("lockstep/hold", hold.time_ns)
+        self.ticker.follow(hold)
         self._advance()
 
     def _advance(self) -> None:
@@ -126,6 +133,7 @@ class ExpertNode(Node):
         except ContractError as exc:
             self.get_logger().warning(f"bad episode status ignored: {exc}", throttle_duration_sec=2.0)
             return
+        self._clock_jumps.stamp("episode/status", status.stamp_ns)
         with self._lock:
             if status.episode_start_ns != self._planned_start:
                 self._episode, self._planned_start, self._expert = status, status.episode_start_ns, None
