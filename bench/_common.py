@@ -2,8 +2,10 @@
 from __future__ import annotations
 
 import statistics
+import subprocess
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 
 def time_call(fn: Callable[[], object], *, repeats: int = 30, warmup: int = 3) -> list[float]:
@@ -42,3 +44,24 @@ def _fmt(value: object) -> str:
     if isinstance(value, float):
         return f"{value:.3g}" if abs(value) < 100 else f"{value:.0f}"
     return str(value)
+
+
+def run_logged(cmd: Sequence[str], log_path: Path, tag: str,
+               echo: Callable[[str], bool] = lambda line: False) -> float:
+    """Run one command of the stack, its output to ``log_path`` (and the lines ``echo`` picks to
+    stdout, as progress); its wall time (s). A failure raises with the log's tail."""
+    print(f"[{tag}] $ {' '.join(cmd)}", flush=True)
+    start = time.monotonic()
+    with open(log_path, "w", encoding="utf-8") as log:
+        child = subprocess.Popen(list(cmd), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                 text=True, bufsize=1)
+        for line in child.stdout:
+            log.write(line)
+            if echo(line):
+                print(f"[{tag}]   {line.rstrip()}", flush=True)
+        code = child.wait()
+    wall = time.monotonic() - start
+    if code != 0:
+        tail = log_path.read_text(encoding="utf-8", errors="replace")[-3000:]
+        raise RuntimeError(f"{cmd[0]} failed ({code}) after {wall:.0f} s; {log_path}:\n{tail}")
+    return wall

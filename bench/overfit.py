@@ -28,27 +28,16 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table  # noqa: E402
+from _common import print_table, run_logged  # noqa: E402
 
 
 def run(cmd: list[str], log_path: Path) -> float:
-    """Run one command of the stack, its output to ``log_path``; its wall time (s)."""
-    print(f"[overfit] $ {' '.join(cmd)}", flush=True)
-    start = time.monotonic()
-    with open(log_path, "w", encoding="utf-8") as log:
-        done = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, text=True)
-    wall = time.monotonic() - start
-    if done.returncode != 0:
-        tail = log_path.read_text(encoding="utf-8", errors="replace")[-3000:]
-        raise RuntimeError(f"{cmd[0]} failed ({done.returncode}) after {wall:.0f} s; "
-                           f"{log_path}:\n{tail}")
-    return wall
+    return run_logged(cmd, log_path, "overfit")
 
 
 def collect(out: Path, args) -> tuple[Path, list[dict], float]:

@@ -96,6 +96,34 @@ def test_norm_stats_are_the_datasets_state_and_relative_action(dataset_dir):
         dataset_norm_stats(dataset_dir / "episodes")
 
 
+def test_per_step_action_stats_normalize_each_chunk_step_by_its_own_spread(dataset_dir):
+    """action_stats per_step: (50, 64) statistics; step k's are those of every frame's step k
+    (exact: the synthetic dataset is far below the reservoir size), and a training target's
+    step k is normalized with them."""
+    stats = dataset_norm_stats(dataset_dir, action_stats="per_step")
+    assert stats.action.q01.shape == (50, 64)
+    rows = {k: [] for k in range(50)}
+    for path in episode_paths(dataset_dir):
+        state, action = read_state_action(path)
+        for t in range(len(state)):
+            chunk = to_relative(action[t:t + 50], state[t])
+            for k in range(len(chunk)):
+                rows[k].append(chunk[k])
+    for k in (0, 9, 49):
+        np.testing.assert_allclose(stats.action.q99[k], np.quantile(np.array(rows[k]), 0.99, axis=0),
+                                   atol=1e-6)
+    cfg = load_config("tiny", overrides=TINY_OVERRIDES)
+    per_step = ChunkDataset(dataset_dir, cfg, BuiltinTokenizer(), stats)
+    e, t = per_step.locate(3)
+    episode = per_step.episodes[e]
+    relative, _, _ = chunk_targets(episode.state, episode.action, episode.forces, t, 50)
+    np.testing.assert_allclose(per_step[3].actions[0].numpy(),
+                               stats.action.normalize(relative, "quantile"), rtol=1e-5, atol=1e-6)
+    centre, half = (stats.action.q01[7] + stats.action.q99[7]) / 2, (stats.action.q99[7] - stats.action.q01[7]) / 2
+    np.testing.assert_allclose(per_step[3].actions[0, 7].numpy(),
+                               (relative[7] - centre) / np.maximum(half, 1e-6), rtol=1e-4, atol=1e-5)
+
+
 def test_batch_order_is_seeded_per_step_and_each_epoch_is_a_permutation():
     full = StepBatchSampler(10, 4, seed=3, steps=10)
     batches = list(full)

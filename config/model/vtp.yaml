@@ -3,6 +3,8 @@
 # into that preset's policy (tactile.vtp_checkpoint). mask_ratio: the paper's 75 % per modality.
 tiny:
   {fusion_depth: 1, decoder_width: 32, decoder_depth: 1, decoder_mlp_dim: 64, decoder_heads: 2, mask_ratio: 0.75}
+sim:
+  {fusion_depth: 1, decoder_width: 32, decoder_depth: 1, decoder_mlp_dim: 64, decoder_heads: 2, mask_ratio: 0.75}
 cpu:
   {fusion_depth: 1, decoder_width: 128, decoder_depth: 2, decoder_mlp_dim: 512, decoder_heads: 4, mask_ratio: 0.75}
 paper:   # fusion depth is our choice (the paper gives none); decoder: MAE's 8 x 512

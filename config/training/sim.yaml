@@ -12,6 +12,7 @@ data:
   batch_size: 16
   num_workers: 0                 # on 2 cores a worker process only competes with training
   normalization: quantile
+  action_stats: per_step         # step 5 of a chunk spans millimetres, step 50 decimetres
   augment: false
 optimizer:
   lr: 1.0e-3

@@ -7,6 +7,8 @@ e.g. an arm that only held still in the demonstrations, keeps that tiny scale, s
 model outputs there unnormalizes to (almost) no motion; the zero padding stays exactly zero.
 (A floor of ``h = 1`` would turn a model error of 0.1 into 0.1 m or a broken quaternion.)
 ``mean_std`` mode uses mean and standard deviation instead, with the same floor.
+Action statistics are per dim (64,) or per chunk step and dim (H, 64) (``data.action_stats:
+per_step``): each step of a relative chunk scaled by its own spread.
 """
 from __future__ import annotations
 
@@ -25,7 +27,7 @@ _MIN_RANGE = 1e-6
 
 @dataclass(frozen=True)
 class VectorStats:
-    """Per-dim statistics of one 64-dim vector stream."""
+    """Per-dim statistics of one 64-dim vector stream: arrays (64,), or (H, 64) per chunk step."""
 
     mean: np.ndarray
     std: np.ndarray
@@ -66,8 +68,10 @@ class VectorStats:
     def from_dict(cls, data: dict) -> "VectorStats":
         arrays = {k: np.asarray(data[k], dtype=np.float64) for k in ("mean", "std", "q01", "q99")}
         for key, value in arrays.items():
-            if value.shape != (STATE_DIM,):
-                raise ShapeError(f"norm stats {key} must have shape ({STATE_DIM},), got {value.shape}")
+            if value.ndim not in (1, 2) or value.shape[-1] != STATE_DIM \
+                    or value.shape != arrays["mean"].shape:
+                raise ShapeError(f"norm stats {key} must have shape ({STATE_DIM},) or (H, "
+                                 f"{STATE_DIM}) like the mean, got {value.shape}")
             require_finite(value, f"norm stats {key}")
         return cls(**arrays)
 

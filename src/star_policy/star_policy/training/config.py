@@ -36,6 +36,7 @@ class DataSection:
     batch_size: int = 8
     num_workers: int = 0          # DataLoader worker processes (0: load in the training process)
     normalization: str = "quantile"   # or mean_std (model.normalization)
+    action_stats: str = "pooled"  # or per_step: each chunk step normalized by its own spread
     augment: bool = True          # openpi's camera augmentation (training/augment.py), seeded
 
 
@@ -92,6 +93,8 @@ class TrainConfig:
             problems.append("data.num_workers must be >= 0")
         if self.data.normalization not in ("quantile", "mean_std"):
             problems.append("data.normalization must be quantile or mean_std")
+        if self.data.action_stats not in ("pooled", "per_step"):
+            problems.append("data.action_stats must be pooled or per_step")
         if self.optimizer.lr <= 0 or self.schedule.final_lr < 0:
             problems.append("optimizer.lr must be > 0 and schedule.final_lr >= 0")
         if len(self.optimizer.betas) != 2 or not all(0 <= b < 1 for b in self.optimizer.betas):

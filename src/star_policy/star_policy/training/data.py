@@ -37,15 +37,23 @@ from ..model.tokenizer import Tokenizer
 from ..model.vtla import Observation
 
 
-def dataset_norm_stats(dataset_dir: str | Path, mode: str = "quantile") -> NormStats:
+ACTION_STATS = {"pooled": "relative_action", "per_step": "relative_action_per_step"}
+
+
+def dataset_norm_stats(dataset_dir: str | Path, mode: str = "quantile",
+                       action_stats: str = "pooled") -> NormStats:
     """The policy's statistics from the dataset's norm_stats.json: the state, and for actions the
-    ``relative_action`` chunks the policy predicts."""
+    ``relative_action`` chunks the policy predicts, pooled over the chunk steps (openpi) or per
+    step (``action_stats="per_step"``)."""
     path = Path(dataset_dir) / layout.NORM_STATS_FILE
     if not path.is_file():
         raise FileNotFoundError(f"{path} not found: is {dataset_dir} a star-export dataset?")
     doc = json.loads(path.read_text(encoding="utf-8"))
-    return NormStats(VectorStats.from_dict(doc["state"]),
-                     VectorStats.from_dict(doc["relative_action"]), mode)
+    key = ACTION_STATS[action_stats]
+    if key not in doc:
+        raise FileNotFoundError(f"{path} has no {key} statistics (exported by an older "
+                                f"star-export): export the dataset again")
+    return NormStats(VectorStats.from_dict(doc["state"]), VectorStats.from_dict(doc[key]), mode)
 
 
 def absolute_chunk(action: np.ndarray, t: int, horizon: int = ACTION_HORIZON

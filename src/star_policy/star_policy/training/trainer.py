@@ -126,7 +126,8 @@ class Trainer:
         if self.init_from is None:
             self.model.initialize_for_training()
         self.tokenizer = make_tokenizer(config.model.sentencepiece_model, model_cfg.state_bins)
-        self.norm_stats = dataset_norm_stats(self.dataset_dir, config.data.normalization)
+        self.norm_stats = dataset_norm_stats(self.dataset_dir, config.data.normalization,
+                                             config.data.action_stats)
         self.start_step = 0
         o = config.optimizer
         self.ema: WeightEMA | None = None

@@ -3,7 +3,10 @@
 Per dim: mean, std, min, max (exact, over every frame) and the 1st/99th percentiles (exact
 up to ``RESERVOIR_ROWS`` rows, else estimated from a seeded uniform sample of that many rows).
 ``relative_action`` is what a policy predicts: ``vectors.to_relative(action[t:t+H], state[t])``
-for every frame t and the H = 50 steps that exist after it.
+for every frame t and the H = 50 steps that exist after it, pooled over the steps;
+``relative_action_per_step`` the same per chunk step k (each value an (H, 64) list): a step a
+few frames ahead spans millimetres where step 50 spans decimetres, so a policy can normalize
+each step by its own spread (training ``data.action_stats: per_step``).
 """
 from __future__ import annotations
 
@@ -23,8 +26,9 @@ NORM_STATS_FORMAT = "star-norm-stats"
 class StatsAccumulator:
     """Running per-dim statistics of (N, D) row batches."""
 
-    def __init__(self, dim: int = STATE_DIM, *, seed: int = 0) -> None:
-        self.count = 0
+    def __init__(self, dim: int = STATE_DIM, *, seed: int = 0,
+                 reservoir_rows: int = RESERVOIR_ROWS) -> None:
+        self.count, self.reservoir_rows = 0, reservoir_rows
         self._sum = np.zeros(dim)
         self._sum_sq = np.zeros(dim)
         self._min = np.full(dim, np.inf)
@@ -40,14 +44,14 @@ class StatsAccumulator:
         self._sum_sq += np.square(rows).sum(0)
         self._min = np.minimum(self._min, rows.min(0))
         self._max = np.maximum(self._max, rows.max(0))
-        room = RESERVOIR_ROWS - len(self._sample)
+        room = self.reservoir_rows - len(self._sample)
         if room > 0:
             self._sample = np.concatenate([self._sample, rows[:room].astype(np.float32)])
         rest = rows[max(room, 0):]
         if len(rest):  # reservoir sampling (Algorithm R), one draw per row
             seen = self.count + max(room, 0) + np.arange(1, len(rest) + 1)
             slots = (self._rng.random(len(rest)) * seen).astype(np.int64)
-            keep = slots < RESERVOIR_ROWS
+            keep = slots < self.reservoir_rows
             self._sample[slots[keep]] = rest[keep].astype(np.float32)
         self.count += len(rows)
 
@@ -63,10 +67,9 @@ class StatsAccumulator:
 
 
 def relative_action_chunks(state: np.ndarray, action: np.ndarray,
-                           horizon: int = ACTION_HORIZON) -> np.ndarray:
-    """Rows of ``to_relative(action[t:t+horizon], state[t])`` for every frame t, stacked."""
-    chunks = [to_relative(action[t:t + horizon], state[t]) for t in range(len(state))]
-    return np.concatenate(chunks) if chunks else np.empty((0, action.shape[-1]), np.float32)
+                           horizon: int = ACTION_HORIZON) -> list[np.ndarray]:
+    """``to_relative(action[t:t+horizon], state[t])`` for every frame t: (<= horizon, 64) each."""
+    return [to_relative(action[t:t + horizon], state[t]) for t in range(len(state))]
 
 
 def compute_norm_stats(episodes: Iterable[tuple[np.ndarray, np.ndarray]],
@@ -74,15 +77,25 @@ def compute_norm_stats(episodes: Iterable[tuple[np.ndarray, np.ndarray]],
     """Statistics over ``(state (T, 64), action (T, 64))`` pairs, one per episode."""
     state, action, relative = StatsAccumulator(seed=0), StatsAccumulator(seed=1), \
         StatsAccumulator(seed=2)
+    per_step = [StatsAccumulator(seed=3 + k, reservoir_rows=RESERVOIR_ROWS // horizon)
+                for k in range(horizon)]
     episodes_seen = 0
     for s, a in episodes:
         state.add(s)
         action.add(a)
-        relative.add(relative_action_chunks(s, a, horizon))
+        chunks = relative_action_chunks(s, a, horizon)
+        if chunks:
+            relative.add(np.concatenate(chunks))
+        for k, accumulator in enumerate(per_step):
+            accumulator.add(np.array([c[k] for c in chunks if len(c) > k]).reshape(-1, STATE_DIM))
         episodes_seen += 1
+    steps: list[dict] = []
+    for accumulator in per_step:   # a step no episode reaches: the chunk repeats the one before
+        steps.append(accumulator.result() if accumulator.count or not steps else steps[-1])
     return {"format": NORM_STATS_FORMAT, "version": 1, "episodes": episodes_seen,
             "horizon": horizon, "state": state.result(), "action": action.result(),
-            "relative_action": relative.result()}
+            "relative_action": relative.result(),
+            "relative_action_per_step": {key: [step[key] for step in steps] for key in steps[0]}}
 
 
 def write_norm_stats(path: Path, stats: dict) -> Path:

@@ -1,0 +1,187 @@
+"""Learning in sim, end to end on this machine: scripted demonstrations -> STAR training ->
+closed-loop evaluation on held-out seeds, each step through the stack's own commands.
+
+1. ``star-collect --task A,B --episodes N --seed 0 --fast``: one multi-task dataset of the
+   scripted experts' demonstrations (scene seeds 0..N-1 per task).
+2. ``star-train --stage vtp --config vtp_sim``: visual-tactile pretraining of the tactile encoder
+   on those demonstrations (skipped by recipes without VTP, e.g. ``--ablation wo_vtp``).
+3. ``star-train --config sim``: the policy (one model for every task), within the time left.
+4. ``star-eval --checkpoint ... --seed 1000 --episodes 20``: the policy node and the sim on DDS in
+   lockstep, on scene seeds disjoint from the training ones; SR and TCR with 95 % Wilson intervals.
+
+The whole run keeps to ``--budget-min`` (90 by default): training gets what collection, VTP and
+the evaluation estimate leave. Progress and the time left are printed throughout.
+
+    python bench/learn.py [--tasks earbud_flipping,stacked_book_retrieval] [--episodes 40]
+                          [--ablation NAME] [--eval-episodes 20] [--out out/bench/learn]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import print_table, run_logged  # noqa: E402
+
+DEFAULT_TASKS = "earbud_flipping,stacked_book_retrieval"
+EVAL_S_PER_TRIAL = 40.0      # wall seconds of one lockstep trial of the sim preset here (measured)
+
+
+def progress(line: str) -> bool:
+    """The child's lines worth showing as progress (not every ROS log line)."""
+    return line.startswith(("[collect] episode", "[collect] dataset", "[vtp] step", "[eval]"))  \
+        or (line.startswith("[train] step") and " step " in line)
+
+
+class Clock:
+    """Elapsed and remaining time of the run's budget, for the progress lines."""
+
+    def __init__(self, budget_s: float):
+        self.start, self.budget_s = time.monotonic(), budget_s
+
+    @property
+    def elapsed(self) -> float:
+        return time.monotonic() - self.start
+
+    @property
+    def left(self) -> float:
+        return self.budget_s - self.elapsed
+
+    def stage(self, name: str, eta_s: float | None = None) -> None:
+        eta = f", this stage ~{eta_s / 60:.0f} min" if eta_s else ""
+        print(f"\n[learn] {name}: {self.elapsed / 60:.1f} min elapsed, {self.left / 60:.1f} min "
+              f"of the budget left{eta}", flush=True)
+
+
+def recipe_config(recipe: str, ablation: str | None, out: Path) -> str:
+    """The policy recipe, with the ablation written in (star-train takes a recipe file)."""
+    if ablation is None:
+        return recipe
+    import yaml
+
+    from star_policy.training.config import load_train_config
+
+    data = load_train_config(recipe).to_dict()
+    data["model"]["ablation"] = ablation
+    path = out / f"{recipe}+{ablation}.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    return str(path)
+
+
+def uses_vtp(recipe: str) -> bool:
+    from star_policy.training.config import load_train_config
+
+    model = load_train_config(recipe).model.build()
+    return model.recipe.use_tactile and model.recipe.vtp_init
+
+
+def wilson_cell(rate: float, n: int) -> str:
+    from star_policy.evaluation.metrics import wilson_interval
+
+    low, high = wilson_interval(rate * n, n)
+    return f"{rate:.2f} [{low:.2f}, {high:.2f}]"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--tasks", default=DEFAULT_TASKS, help="comma-separated task names")
+    parser.add_argument("--episodes", type=int, default=40, help="demonstrations per task")
+    parser.add_argument("--recipe", default="sim", help="star-train --config of the policy")
+    parser.add_argument("--ablation", help="a model ablation (config/model/ablations.yaml)")
+    parser.add_argument("--vtp-recipe", default="vtp_sim")
+    parser.add_argument("--steps", type=int, help="star-train --steps (default: the recipe's)")
+    parser.add_argument("--eval-episodes", type=int, default=20)
+    parser.add_argument("--eval-seed", type=int, default=1000,
+                        help="first evaluation scene seed (training uses 0..episodes-1)")
+    parser.add_argument("--trial-factor", type=float, default=1.5,
+                        help="a trial's sim seconds: this times the task's longest demonstration")
+    parser.add_argument("--render-size", type=int, default=64)
+    parser.add_argument("--budget-min", type=float, default=90.0, help="the whole run's budget")
+    parser.add_argument("--out", type=Path, default=Path("out/bench/learn"))
+    parser.add_argument("--data", type=Path,
+                        help="an earlier run's star-collect output to reuse (skips step 1)")
+    args = parser.parse_args()
+    tasks = [t for t in args.tasks.split(",") if t]
+    if args.eval_seed < args.episodes:
+        parser.error(f"--eval-seed {args.eval_seed} overlaps the training seeds 0..{args.episodes - 1}")
+    out = args.out
+    shutil.rmtree(out, ignore_errors=True)
+    out.mkdir(parents=True)
+    clock = Clock(args.budget_min * 60)
+    result: dict = {"tasks": tasks, "train_seeds": [0, args.episodes - 1],
+                    "eval_seeds": [args.eval_seed, args.eval_seed + args.eval_episodes - 1],
+                    "recipe": args.recipe, "ablation": args.ablation}
+    eval_estimate = len(tasks) * args.eval_episodes * EVAL_S_PER_TRIAL
+
+    collect_out = args.data or out / "collect"
+    if args.data is None:
+        clock.stage("1/4 demonstrations", len(tasks) * args.episodes * 14.0)
+        result["collect_wall_s"] = run_logged(
+            ["star-collect", "--output", str(collect_out), "--task", ",".join(tasks),
+             "--episodes", str(args.episodes), "--seed", "0", "--fast",
+             "--render-size", str(args.render_size)], out / "collect.log", "learn", progress)
+    dataset = collect_out / "dataset"
+    collected = json.loads((collect_out / "collect.json").read_text(encoding="utf-8"))
+    result["demonstrations"] = len(collected["episodes"])
+
+    config = recipe_config(args.recipe, args.ablation, out)
+    train_cmd = ["star-train", "--dataset", str(dataset), "--output", str(out / "run"),
+                 "--config", config, "--no-progress",
+                 *(["--steps", str(args.steps)] if args.steps else [])]
+    if uses_vtp(config):
+        clock.stage("2/4 visual-tactile pretraining (VTP)")
+        result["vtp_wall_s"] = run_logged(
+            ["star-train", "--stage", "vtp", "--dataset", str(dataset), "--output",
+             str(out / "vtp"), "--config", args.vtp_recipe, "--no-progress"],
+            out / "vtp.log", "learn", progress)
+        train_cmd += ["--vtp-checkpoint", str(out / "vtp" / "tactile_encoder.safetensors")]
+
+    budget = clock.left - eval_estimate - 120
+    if budget < 300:
+        raise SystemExit(f"[learn] only {budget:.0f} s left for training: raise --budget-min")
+    clock.stage("3/4 policy training", budget)
+    result["train_wall_s"] = run_logged([*train_cmd, "--time-budget", f"{budget:.0f}"],
+                                        out / "train.log", "learn", progress)
+    metrics = [json.loads(line) for line in
+               (out / "run" / "metrics.jsonl").read_text(encoding="utf-8").splitlines()]
+    result.update(train_steps=metrics[-1]["step"], final_flow_loss=metrics[-1]["flow"])
+
+    clock.stage("4/4 closed-loop evaluation (lockstep)", eval_estimate)
+    per_task, result["eval_wall_s"] = {}, 0.0
+    for task in tasks:
+        longest = max(e["sim_s"] for e in collected["episodes"] if e["task"] == task)
+        report_path = out / f"eval_{task}.json"
+        result["eval_wall_s"] += run_logged(
+            ["star-eval", "--checkpoint", str(out / "run" / "checkpoints" / "last"),
+             "--task", task, "--seed", str(args.eval_seed), "--episodes", str(args.eval_episodes),
+             "--seconds", f"{args.trial_factor * longest:.1f}",
+             "--render-size", str(args.render_size), "--report", str(report_path)],
+            out / f"eval_{task}.log", "learn", progress)
+        per_task[task] = json.loads(report_path.read_text(encoding="utf-8"))["per_task"][task]
+    result.update(per_task=per_task, wall_s=clock.elapsed)
+    (out / "learn.json").write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
+
+    n = args.eval_episodes
+    rows = [[task, f"{args.episodes} (seeds 0-{args.episodes - 1})",
+             f"{n} (seeds {args.eval_seed}-{args.eval_seed + n - 1})",
+             wilson_cell(s["success_rate"], n), wilson_cell(s["task_completion_rate"], n),
+             json.dumps({k: round(v, 2) for k, v in s["subtask_completion_rates"].items()})]
+            for task, s in per_task.items()]
+    name = args.recipe + (f"+{args.ablation}" if args.ablation else "")
+    print_table(f"Learning in sim: recipe {name}, {result['train_steps']} training steps "
+                f"(flow loss {result['final_flow_loss']:.3f}), lockstep evaluation; SR and TCR "
+                "with 95 % Wilson intervals",
+                ["task", "demonstrations", "evaluation trials", "SR", "TCR", "per subtask"], rows)
+    print(f"\n[learn] total {clock.elapsed / 60:.1f} min: collection "
+          f"{result.get('collect_wall_s', 0) / 60:.1f}, VTP {result.get('vtp_wall_s', 0) / 60:.1f}, "
+          f"training {result['train_wall_s'] / 60:.1f}, evaluation "
+          f"{result['eval_wall_s'] / 60:.1f}; report {out / 'learn.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
