@@ -102,8 +102,9 @@ def main() -> int:
     parser.add_argument("--render-size", type=int, default=64)
     parser.add_argument("--budget-min", type=float, default=90.0, help="the whole run's budget")
     parser.add_argument("--out", type=Path, default=Path("out/bench/learn"))
-    parser.add_argument("--data", type=Path,
-                        help="an earlier run's star-collect output to reuse (skips step 1)")
+    parser.add_argument("--data", type=Path, nargs="+",
+                        help="earlier star-collect outputs (of the same seeds) to reuse instead of "
+                             "step 1; several are merged by star-export")
     args = parser.parse_args()
     tasks = [t for t in args.tasks.split(",") if t]
     if args.eval_seed < args.episodes:
@@ -117,15 +118,24 @@ def main() -> int:
                     "recipe": args.recipe, "ablation": args.ablation}
     eval_estimate = len(tasks) * args.eval_episodes * EVAL_S_PER_TRIAL
 
-    collect_out = args.data or out / "collect"
     if args.data is None:
         clock.stage("1/4 demonstrations", len(tasks) * args.episodes * 14.0)
         result["collect_wall_s"] = run_logged(
-            ["star-collect", "--output", str(collect_out), "--task", ",".join(tasks),
+            ["star-collect", "--output", str(out / "collect"), "--task", ",".join(tasks),
              "--episodes", str(args.episodes), "--seed", "0", "--fast",
              "--render-size", str(args.render_size)], out / "collect.log", "learn", progress)
-    dataset = collect_out / "dataset"
-    collected = json.loads((collect_out / "collect.json").read_text(encoding="utf-8"))
+        dataset, sources = out / "collect" / "dataset", [out / "collect"]
+    elif len(args.data) == 1:
+        dataset, sources = args.data[0] / "dataset", args.data
+    else:
+        dataset, sources = out / "dataset", args.data
+        run_logged(["star-export", *(str(d / "episodes") for d in args.data), "-o", str(dataset),
+                    "--no-progress"], out / "export.log", "learn")
+    collected = {"episodes": [e for d in sources for e in json.loads(
+        (d / "collect.json").read_text(encoding="utf-8"))["episodes"] if e.get("kept", True)]}
+    missing = [t for t in tasks if not any(e["task"] == t for e in collected["episodes"])]
+    if missing:
+        raise SystemExit(f"[learn] no demonstrations of {missing} in {[str(d) for d in sources]}")
     result["demonstrations"] = len(collected["episodes"])
 
     config = recipe_config(args.recipe, args.ablation, out)

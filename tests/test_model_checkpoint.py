@@ -16,6 +16,7 @@ from star_policy.model.config import ConfigError, load_config
 from star_policy.model.errors import CheckpointMismatchError
 from star_policy.model.normalization import NormStats, VectorStats
 from star_policy.model.policy import VTLAPolicy
+from star_policy.model.vtla import VTLAModel
 from star_policy.model.tokenizer import (BuiltinTokenizer, PromptEncoder, SentencePieceTokenizer,
                                          discretize_state, make_tokenizer, prompt_text)
 
@@ -160,6 +161,26 @@ def test_presets_and_the_paper_preset_on_the_meta_device(capsys):
     assert presets.main(["paper"]) == 0
     assert "paper: 3," in capsys.readouterr().out
     assert load_config("cpu").backbone.depth == load_config("cpu").expert.depth
+
+
+def test_the_sim_preset_sees_64_px_views_through_a_conv_stem():
+    """The `sim` preset: 64 px views -> 4 x 4 tokens each through stride-2 convolutions (not one
+    16 x 16 patch convolution), every STAR part kept; it samples a chunk from raw inputs."""
+    from star_policy.model.vit import ViTEncoder
+
+    cfg = load_config("sim", overrides={"recipe": {"vtp_init": False}})
+    assert (cfg.vision.image_size, cfg.vision.tokens_per_view, cfg.vision.encoder.stem) == (64, 16, "conv")
+    assert cfg.recipe.sparse_tactile and cfg.recipe.global_tactile and cfg.recipe.future_tactile == "sparse"
+    stem = ViTEncoder(cfg.vision.encoder).patch_embed
+    strides = [m.stride for m in stem if isinstance(m, torch.nn.Conv2d)]
+    assert strides == [(2, 2)] * 4
+    assert ViTEncoder(cfg.vision.encoder).patchify(torch.zeros(2, 3, 64, 64)).shape == (2, 16, 96)
+    policy = VTLAPolicy(VTLAModel(cfg).eval(), BuiltinTokenizer(), _stats())
+    raw = raw_observation(np.random.default_rng(0))
+    chunk = policy.infer(raw.images, raw.tactile_images, raw.state, raw.instruction, seed=0)
+    assert chunk.shape == (50, 64) and np.isfinite(chunk).all()
+    with pytest.raises(ConfigError, match="power-of-two"):
+        load_config("sim", overrides={"vision": {"encoder": {"patch_size": 12}}, "recipe": {"vtp_init": False}})
 
 
 def test_bad_configs_are_refused():

@@ -1,16 +1,17 @@
-# Training recipe of the single-seed overfit check (bench/overfit.py): the `tiny` model trained
-# on a handful of demonstrations of one scene until it reproduces them. A sanity check of the
+# Training recipe of the single-seed overfit check (bench/overfit.py): the `sim` model (without
+# VTP: one scene holds nothing to pretrain on) trained on a handful of demonstrations of one
+# scene until it reproduces them. A sanity check of the
 # data path and the training loop, not a policy that generalizes. Format: star_policy/training/config.py.
 model:
-  preset: tiny
-  ablation: null
-  overrides:
-    max_token_len: 224           # the prompt of the longest task instruction (98 characters) is 187 tokens
+  preset: sim
+  ablation: wo_vtp
+  overrides: {}
   sentencepiece_model: null      # null: the built-in tokenizer (nothing to download)
 data:
   batch_size: 16
   num_workers: 0                 # on 2 cores a worker process only competes with training
   normalization: quantile
+  action_stats: per_step         # step 5 of a chunk spans millimetres, step 50 decimetres
   augment: false                 # the same scene every time: nothing to generalize over
 optimizer:
   lr: 1.0e-3
@@ -25,7 +26,7 @@ schedule:
   decay_steps: 0                 # 0: cosine over the whole run
   final_lr: 1.0e-5
 run:
-  steps: 2000
+  steps: 1500
   seed: 0
   bf16: false
   log_every: 50

@@ -9,7 +9,7 @@ is honoured) publishes both ``ee_command`` and both hands' ``joint_command`` fro
 hand joints kept inside the hand's ranges (config/robot/hand.yaml).
 
 Parameters: ``checkpoint`` (a training checkpoint directory, e.g. ``runs/x/checkpoints/last``;
-required unless ``server`` or ``replay_dataset``), ``server`` (``ws://host:port`` of a
+default: the shipped policy, config/policies/default), ``server`` (``ws://host:port`` of a
 ``star-serve``: the model runs there, :mod:`star_policy.serving.client`; the node learns the
 model's inputs from its metadata at start, and a lost connection holds the robot like a stale
 stream while it reconnects with back-off, ``remote.*``), ``replay_dataset`` (an exported sim dataset: instead of a
@@ -63,6 +63,7 @@ from .control.safety import hand_joint_bounds
 from .control.settings import PolicySettings
 from .control.worker import InferenceWorker
 from .lockstep_link import LockstepLink
+from .model.checkpoint import default_checkpoint
 from .model.policy import ChunkGuide, VTLAPolicy
 from .serving.client import Backoff, RemotePolicy, ServerError
 
@@ -83,10 +84,8 @@ class PolicyNode(Node):
                 for name, default in PolicySettings.load(config_file).flat().items()}
         self.settings = s = PolicySettings.from_flat(flat)
         if not checkpoint and not replay and not s.server:
-            raise ValueError("parameter 'checkpoint' is required: a checkpoint directory such as "
-                             "runs/tiny/checkpoints/last (made by star-train), or 'server': "
-                             "ws://host:port of a star-serve, or 'replay_dataset': an exported "
-                             "sim dataset")
+            checkpoint = str(default_checkpoint())
+            self.get_logger().info(f"no 'checkpoint' given: the shipped policy {checkpoint}")
         if s.rtc.enabled and (s.temporal_ensemble or replay):
             raise ValueError("rtc.enabled is a chunk-execution mode of its own: not with "
                              "temporal_ensemble or replay_dataset")

@@ -11,17 +11,22 @@
 
 Loading checks the weights against the model the config describes, and optionally the config
 against one the caller expects; any difference raises :class:`CheckpointMismatchError` naming
-the keys.
+the keys. The project ships one checkpoint, ``config/policies/default/`` (:func:`ship_checkpoint`
+writes it from a training run: its EMA weights as the only weights, plus its README).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
 
+import shutil
+
 import torch
 import yaml
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
+
+from star_msgs_py.paths import config_dir
 
 from .config import ModelConfig, config_diff
 from .errors import CheckpointFileError, CheckpointMismatchError, require_matching_state
@@ -124,3 +129,27 @@ def check_tokenizer(tokenizer: Tokenizer, cfg: ModelConfig) -> None:
         raise CheckpointMismatchError(
             "tokenizer", config=[f"vocab_size (tokenizer {tokenizer.vocab_size} > model "
                                  f"{cfg.vocab_size})"])
+
+
+def default_checkpoint() -> Path:
+    """The shipped policy checkpoint (config/policies/default); FileNotFoundError if absent."""
+    path = config_dir() / "policies" / "default"
+    if not (path / WEIGHTS).is_file():
+        raise FileNotFoundError(f"no shipped checkpoint in {path}: give 'checkpoint' (a "
+                                "star-train checkpoint directory)")
+    return path
+
+
+def ship_checkpoint(source: str | Path, target: str | Path, readme: str) -> Path:
+    """Copy a training checkpoint for shipping: the EMA weights (else the raw ones) as its only
+    weights, config, statistics and tokenizer, and a README saying how it was made."""
+    source, target = Path(source), Path(target)
+    weights = source / (EMA_WEIGHTS if (source / EMA_WEIGHTS).is_file() else WEIGHTS)
+    shutil.rmtree(target, ignore_errors=True)
+    target.mkdir(parents=True)
+    shutil.copyfile(weights, target / WEIGHTS)
+    for path in source.iterdir():
+        if path.is_file() and path.name not in (WEIGHTS, EMA_WEIGHTS):
+            shutil.copyfile(path, target / path.name)
+    (target / "README.md").write_text(readme, encoding="utf-8")
+    return target
