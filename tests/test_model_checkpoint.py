@@ -11,7 +11,7 @@ from safetensors.torch import load_file, save_file
 
 from model_fixtures import observation, raw_observation, tiny_model
 from star_policy.model import presets
-from star_policy.model.checkpoint import WEIGHTS, load_checkpoint, save_checkpoint
+from star_policy.model.checkpoint import WEIGHTS, load_checkpoint, save_checkpoint, ship_checkpoint
 from star_policy.model.config import ConfigError, load_config
 from star_policy.model.errors import CheckpointMismatchError
 from star_policy.model.normalization import NormStats, VectorStats
@@ -50,6 +50,19 @@ def test_round_trip_is_exact(tmp_path):
     b = VTLAPolicy.from_checkpoint(tmp_path).infer(raw.images, raw.tactile_images, raw.state,
                                                    raw.instruction, seed=1)
     np.testing.assert_array_equal(a, b)
+
+
+def test_a_shipped_checkpoint_holds_the_ema_weights_only(tmp_path):
+    model, stats = tiny_model(), _stats()
+    ema = {k: v + 0.5 if v.is_floating_point() else v for k, v in model.state_dict().items()}
+    save_checkpoint(tmp_path / "run", model, stats, BuiltinTokenizer(), ema_state=ema)
+    (tmp_path / "run" / "train_state.json").write_text('{"tasks": ["earbud_flipping"]}')
+    shipped = ship_checkpoint(tmp_path / "run", tmp_path / "shipped", "# made by a test\n")
+    assert sorted(p.name for p in shipped.iterdir()) == [
+        "README.md", "config.yaml", "model.safetensors", "norm_stats.json", "tokenizer.json",
+        "train_state.json"]
+    loaded = load_checkpoint(shipped).model.state_dict()
+    assert all(torch.equal(loaded[k], ema[k]) for k in ema)
 
 
 def test_bf16_round_trip(tmp_path):
