@@ -73,12 +73,13 @@ class ForcePatchTargets(nn.Module):
         return padded[..., self.patch_pixel_taxel] / self.force_scale
 
     def loss(self, predicted: torch.Tensor, target: torch.Tensor,
-             present: torch.Tensor | None = None) -> torch.Tensor:
+             present: torch.Tensor | None = None, count: float | None = None) -> torch.Tensor:
         """Squared L2 error per patch (summed over its pixels), mean over the taxel patches whose
-        token the backbone holds (``present`` (B, 2, P) bool; default all); 0 if there are none."""
+        token the backbone holds (``present`` (B, 2, P) bool; default all); 0 if there are none.
+        ``count``: the number to divide by instead (a data-parallel batch's global mean)."""
         err = (predicted.float() - target).pow(2).sum(dim=-1)         # (B, 2, T, P)
         counted = self.patch_has_taxel.expand(*err.shape[:2], -1)
         if present is not None:
             counted = counted & present
         weight = counted[:, :, None, :].expand_as(err).to(err.dtype)
-        return (err * weight).sum() / weight.sum().clamp(min=1.0)
+        return (err * weight).sum() / (weight.sum().clamp(min=1.0) if count is None else count)

@@ -237,7 +237,8 @@ class VTLAModel(nn.Module):
                      future_tactile_forces: torch.Tensor | None = None, *,
                      noise: torch.Tensor | None = None, tau: torch.Tensor | None = None,
                      action_valid: torch.Tensor | None = None,
-                     valid_steps: float | None = None) -> dict[str, torch.Tensor]:
+                     valid_steps: float | None = None,
+                     touched_patches: float | None = None) -> dict[str, torch.Tensor]:
         """Flow-matching loss (active action dims) plus the weighted future tactile loss.
 
         actions: (B, H, 64) normalized; future_tactile_forces: (B, 2, H, 268) taxel forces in
@@ -246,7 +247,8 @@ class VTLAModel(nn.Module):
         left out of the flow loss; default all valid); valid_steps: what the masked flow loss is
         divided by (default: this batch's count of valid steps; data-parallel training passes
         the global batch's count over the number of processes, so the averaged gradients are
-        the global batch's).
+        the global batch's); touched_patches: likewise what the future tactile loss is divided by
+        (default: this batch's :meth:`predicting_patches`).
         Returns ``{"loss", "flow", "future_tactile"}`` (the last only when predicted).
         """
         c, b = self.cfg, obs.batch_size
@@ -289,10 +291,18 @@ class VTLAModel(nn.Module):
             is_patch = full.kind[0] == TokenKind.TACTILE_PATCH
             predicted = self.future_tactile(outputs[:, is_patch].reshape(b, NUM_HANDS, -1, width))
             present = full.valid[:, is_patch].reshape(b, NUM_HANDS, -1)
-            tactile = self.force_targets.loss(predicted, target_patches, present)
+            tactile = self.force_targets.loss(predicted, target_patches, present, touched_patches)
             out["future_tactile"] = tactile
             out["loss"] = flow + c.recipe.future_tactile_weight * tactile
         return out
+
+    def predicting_patches(self, obs: Observation) -> int:
+        """How many (patch with taxels, future step) targets the future tactile loss of ``obs``
+        averages over: the patch tokens the backbone holds (activated ones with the sparse
+        recipe, every one without), times the predicted steps."""
+        gate = obs.tactile_gate if self.cfg.recipe.sparse_tactile else torch.ones_like(obs.tactile_gate)
+        held = gate.to(self.device) & self.force_targets.patch_has_taxel
+        return int(held.sum()) * len(self.cfg.recipe.future_steps)
 
     # -- inference ------------------------------------------------------------------------------
     @torch.no_grad()

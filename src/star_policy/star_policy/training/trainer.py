@@ -213,8 +213,11 @@ class Trainer:
         if self.augmenter is not None:
             obs.images = self.augmenter(obs.images, step_generator(c.run.seed, step, 1),
                                         first=d.rank * batch.batch_size, total=total)
-        valid_steps = (max(d.sum(float(batch.action_valid.sum())), 1.0) / d.world
-                       if d.enabled else None)
+        valid_steps = touched_patches = None
+        if d.enabled:                  # the global batch's counts, so the losses are its means
+            valid_steps = max(d.sum(float(batch.action_valid.sum())), 1.0) / d.world
+            if model.future_tactile is not None:
+                touched_patches = max(d.sum(float(model.predicting_patches(obs))), 1.0) / d.world
         measure = measure and not self.fsdp
         split = d.enabled and measure                       # local two-part backward, then mean
         with self.engine.no_sync() if split else contextlib.nullcontext():
@@ -223,7 +226,7 @@ class Trainer:
                 losses = self.engine(obs, batch.actions.to(device),
                                      batch.future_forces.to(device), noise=noise, tau=tau,
                                      action_valid=batch.action_valid.to(device),
-                                     valid_steps=valid_steps)
+                                     valid_steps=valid_steps, touched_patches=touched_patches)
             self.optimizer.zero_grad(set_to_none=True)
             shares = self.gradients.backward(losses, measure)
         if split:
