@@ -28,13 +28,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import print_table, run_logged  # noqa: E402
 
 DEFAULT_TASKS = "earbud_flipping,stacked_book_retrieval"
-EVAL_S_PER_TRIAL = 40.0      # wall seconds of one lockstep trial of the sim preset here (measured)
+EVAL_S_PER_TRIAL = 40.0      # wall s per lockstep trial of the sim preset (earbud: 20-57 s measured here)
+COLLECT_S_PER_EPISODE = 20.0  # wall s per --fast demonstration (earbud 10-20 s, books 28-50 s here)
 
 
 def progress(line: str) -> bool:
     """The child's lines worth showing as progress (not every ROS log line)."""
-    return line.startswith(("[collect] episode", "[collect] dataset", "[vtp] step", "[eval]"))  \
-        or (line.startswith("[train] step") and " step " in line)
+    return line.startswith(("[collect] episode", "[collect] dataset", "[vtp] step", "[eval]",
+                            "[train] step"))
 
 
 class Clock:
@@ -119,7 +120,7 @@ def main() -> int:
     eval_estimate = len(tasks) * args.eval_episodes * EVAL_S_PER_TRIAL
 
     if args.data is None:
-        clock.stage("1/4 demonstrations", len(tasks) * args.episodes * 14.0)
+        clock.stage("1/4 demonstrations", len(tasks) * args.episodes * COLLECT_S_PER_EPISODE)
         result["collect_wall_s"] = run_logged(
             ["star-collect", "--output", str(out / "collect"), "--task", ",".join(tasks),
              "--episodes", str(args.episodes), "--seed", "0", "--fast",
