@@ -1,4 +1,4 @@
-"""The STAR interface contract in code (DESIGN.md sections 3-5).
+"""The STAR interface contract in code (docs/contract.md).
 
 ROS-free modules (import without rclpy): ``errors``, ``paths``, ``rotations``, ``vectors``,
 ``taxels``. Message codecs (``image_codec``, ``tactile_codec``, ``joint_codec``,

@@ -1,4 +1,4 @@
-"""The topic contract (DESIGN.md section 3) as one table, plus the names every package shares.
+"""The topic contract (docs/contract.md) as one table, plus the names every package shares.
 
 Every topic name here is a default: nodes expose each as a parameter so it can be remapped.
 This module imports no ROS code; ``message_class`` imports a message type on demand.

@@ -1,4 +1,4 @@
-"""Taxel layout (config/taxels.yaml) -> tactile image and contact-gate mask (DESIGN.md section 5).
+"""Taxel layout (config/taxels.yaml) -> tactile image and contact-gate mask (docs/contract.md).
 
 Pure numpy: every mapping is a precomputed index array, so an image or a gate is one scatter,
 batched over any leading dimensions.

@@ -1,4 +1,4 @@
-"""The 64-dim state/action layout (DESIGN.md section 4) and its relative-to-current-state form.
+"""The 64-dim state/action layout (docs/contract.md) and its relative-to-current-state form.
 
 Layout (34 active dims, then 30 zeros)::
 
@@ -34,7 +34,7 @@ ACTIVE_MASK[ACTIVE_SLICE] = True
 
 
 def dim_names() -> list[str]:
-    """A name for every one of the 64 dims (``left_ee_x``, ..., ``right_little_mcp``, ``pad_33``)."""
+    """A name for every one of the 64 dims (``left_ee_x``, ..., ``right_little_mcp``, ``pad_34`` .. ``pad_63``)."""
     names: list[str] = []
     for side in SIDES:
         names += [f"{side}_ee_{c}" for c in ("x", "y", "z", "qx", "qy", "qz", "qw")]

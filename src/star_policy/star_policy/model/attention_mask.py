@@ -1,4 +1,4 @@
-"""Token bookkeeping and the attention mask of DESIGN section 6.
+"""Token bookkeeping and the attention mask of docs/model.md (Design).
 
 Every token carries a kind, a hand (tactile tokens: 0 left, 1 right; else -1), a RoPE position
 and a key-valid flag. The rule, for query q and key k:

@@ -100,7 +100,7 @@ class RecipeConfig:
       ("w/o SFTP").
     * ``mask_tactile_at_inference``: every tactile token is masked when sampling (Tab. III "mask T").
     * ``isolate_tactile``: tactile patch tokens, like the global token, attend only to their own
-      hand's tactile tokens (see attention_mask); off = the DESIGN section 6 mask.
+      hand's tactile tokens (see attention_mask); off = the default mask (docs/model.md).
     """
 
     use_tactile: bool = True

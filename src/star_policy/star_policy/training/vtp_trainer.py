@@ -1,7 +1,7 @@
 """Stage 0 of the STAR recipe: visual-tactile joint pretraining (VTP) of the tactile encoder.
 
-``star-train --stage vtp`` trains :class:`~star_policy.model.vtp.VTPModel` (the MAE of DESIGN
-section 6, sized by config/model/vtp.yaml for the recipe's ``model.preset``) on the dataset's
+``star-train --stage vtp`` trains :class:`~star_policy.model.vtp.VTPModel` (the MAE of
+docs/model.md, sized by config/model/vtp.yaml for the recipe's ``model.preset``) on the dataset's
 (wrist image, tactile image) pairs with touch (vtp_data.py), with the policy trainer's loop:
 AdamW, warmup + cosine, clipping, optional bf16 autocast, seeded (step s: its batch from the
 per-epoch permutation, its random masks from (seed, s)) and exactly resumable, metrics.jsonl,

@@ -322,7 +322,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="star_teleop export",
         description="Export recorded MCAP episodes to a 30 Hz HDF5 training dataset "
-                    "(frames aligned as of each tick; see the README for the layout), or "
+                    "(frames aligned as of each tick; docs/recording.md has the layout), or "
                     "with --format lerobot to a LeRobotDataset v3.0.")
     parser.add_argument("episodes", nargs="+", type=Path,
                         help="episode directories, .mcap files, or directories of episodes")
