@@ -9,8 +9,8 @@ Targets are rendered from future taxel forces (B, 2, H, 268) with the taxel layo
 (star_msgs_py.taxels): the normal-force channel (newtons / ``force_scale_n``) cut into the same
 16x16 patches the encoder sees. The loss is the paper's (Sec. IV-B, L_future): the squared L2
 error of each patch, i.e. summed over its 256 pixels, averaged over the predicting patches that
-hold taxels (the others are zero by construction), the future steps, hands and batch. The paper adds it to
-the flow loss unweighted (``recipe.future_tactile_weight`` 1.0). A mean over the pixels instead
+hold taxels (the others are zero by construction), the future steps, hands and batch. The paper
+adds it to the flow loss unweighted (``recipe.future_tactile_weight`` 1.0). A mean over the pixels instead
 would be 1/256 of it: with sparse contact its gradient on the backbone faded to 0.6 % of the
 flow's within 150 ``tiny`` steps, so SFTP and "w/o SFTP" trained nearly the same model.
 """

@@ -290,8 +290,8 @@ class VTLAModel(nn.Module):
                 1, order[..., None].expand(-1, -1, width), prefix_out)
             is_patch = full.kind[0] == TokenKind.TACTILE_PATCH
             predicted = self.future_tactile(outputs[:, is_patch].reshape(b, NUM_HANDS, -1, width))
-            present = full.valid[:, is_patch].reshape(b, NUM_HANDS, -1)
-            tactile = self.force_targets.loss(predicted, target_patches, present, touched_patches)
+            tactile = self.force_targets.loss(predicted, target_patches, self._held_patches(obs),
+                                              touched_patches)
             out["future_tactile"] = tactile
             out["loss"] = flow + c.recipe.future_tactile_weight * tactile
         return out
@@ -300,9 +300,13 @@ class VTLAModel(nn.Module):
         """How many (patch with taxels, future step) targets the future tactile loss of ``obs``
         averages over: the patch tokens the backbone holds (activated ones with the sparse
         recipe, every one without), times the predicted steps."""
-        gate = obs.tactile_gate if self.cfg.recipe.sparse_tactile else torch.ones_like(obs.tactile_gate)
-        held = gate.to(self.device) & self.force_targets.patch_has_taxel
+        held = self._held_patches(obs) & self.force_targets.patch_has_taxel
         return int(held.sum()) * len(self.cfg.recipe.future_steps)
+
+    def _held_patches(self, obs: Observation) -> torch.Tensor:
+        """(B, 2, 196) bool: the patch tokens training keeps in the backbone (key-valid)."""
+        gate = obs.tactile_gate.to(self.device)
+        return gate if self.cfg.recipe.sparse_tactile else torch.ones_like(gate)
 
     # -- inference ------------------------------------------------------------------------------
     @torch.no_grad()
