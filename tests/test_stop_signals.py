@@ -120,7 +120,7 @@ def test_the_glove_expert_and_policy_nodes_stop(ros, scripts, tmp_path, signum):
 
 
 STUCK_NODE = """
-import sys, threading
+import sys, threading, time
 from rclpy.node import Node
 from star_msgs_py.runtime import node_main
 
@@ -128,6 +128,10 @@ class Stuck(Node):
     def __init__(self):
         super().__init__("stuck_node")
         self.create_timer(0.05, self.tick)
+        if SLOW_TO_BUILD:                         # a worker already runs, the node is not built
+            threading.Thread(target=threading.Event().wait, daemon=True).start()
+            print("building", file=sys.stderr, flush=True)
+            time.sleep(1.0)
 
     def tick(self):
         print("in the callback", file=sys.stderr, flush=True)
@@ -157,15 +161,27 @@ def _run_until_marker(tmp_path, source: str, marker: str) -> subprocess.Popen:
 
 
 def test_a_callback_that_never_returns_is_unwound_and_cleanup_runs(tmp_path):
-    source = "STUCK_IN_CALLBACK, STUCK_IN_CLEANUP = True, False\n" + STUCK_NODE
+    source = "STUCK_IN_CALLBACK, STUCK_IN_CLEANUP, SLOW_TO_BUILD = True, False, False\n" + STUCK_NODE
     proc = _run_until_marker(tmp_path, source, "in the callback")
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=STOP_WAIT_S) == 0
     assert "destroyed" in (tmp_path / "stuck.log").read_text()
 
 
+def test_a_signal_while_the_node_is_built_waits_for_it_and_destroys_it(tmp_path):
+    """A node that started a thread in its constructor and is stopped before the constructor
+    returned is still destroyed: the signal waits for the build (the sim's render thread, left
+    running into interpreter exit, segfaulted star-sim)."""
+    source = "STUCK_IN_CALLBACK, STUCK_IN_CLEANUP, SLOW_TO_BUILD = False, False, True\n" + STUCK_NODE
+    proc = _run_until_marker(tmp_path, source, "building")
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=STOP_WAIT_S) == 0
+    log = (tmp_path / "stuck.log").read_text()
+    assert "destroyed" in log and "in the callback" not in log, log
+
+
 def test_a_cleanup_that_hangs_is_cut_short_by_the_deadline(tmp_path):
-    source = "STUCK_IN_CALLBACK, STUCK_IN_CLEANUP = False, True\n" + STUCK_NODE
+    source = "STUCK_IN_CALLBACK, STUCK_IN_CLEANUP, SLOW_TO_BUILD = False, True, False\n" + STUCK_NODE
     proc = _run_until_marker(tmp_path, source, "in the callback")
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=STOP_WAIT_S) == 128 + signal.SIGTERM

@@ -209,9 +209,9 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
     ``make_nodes`` is called after ``rclpy.init`` and returns the nodes to spin until SIGINT or
     SIGTERM (or until a node sets its ``exit_requested`` event), in one single-threaded
     executor (see :class:`SpinThread` for why not a multi-threaded one); the GIL switch
-    interval is shortened for the nodes' own worker threads. Either signal, in any state (while
-    the nodes are built, in a callback), unwinds to the nodes' ``destroy_node`` (which seals
-    what they write) and exits 0; cleanup cut short by :mod:`star_msgs_py.stop_signals`'s
+    interval is shortened for the nodes' own worker threads. Either signal, in any state (in a
+    callback; while the nodes are built it waits until they are), unwinds to the nodes'
+    ``destroy_node`` (which seals what they write) and exits 0; cleanup cut short by :mod:`star_msgs_py.stop_signals`'s
     deadline exits 128 + the signal. rclpy's own signal handlers are not installed. Malformed ROS
     arguments, and a user error raised while the nodes are built (a missing parameter, a bad
     value, a missing file: see :mod:`star_msgs_py.cli`), end as one line and exit status 2;
@@ -256,7 +256,8 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
     executor = SingleThreadedExecutor()
     try:
         try:
-            nodes = list(make_nodes())
+            with stop.deferred():       # a signal now unwinds once every node exists
+                nodes = list(make_nodes())
         except user_error_types() as exc:
             if debug_enabled():
                 raise

@@ -7,7 +7,9 @@ node's threads. :class:`StopSignals` treats both signals alike: the first raises
 :class:`StopRequested` in the main thread (where Python runs signal handlers), so the script
 unwinds through its cleanup (nodes destroyed, recorders sealed), and arms a deadline: cleanup
 still running ``grace_s`` later is cut short with one line and exit status 128 + the signal
-(``star-recover`` seals an episode cut short). A second signal exits at once.
+(``star-recover`` seals an episode cut short). A second signal exits at once. While
+:meth:`StopSignals.deferred` is active (nodes being built) the first signal waits for the
+block's end, so no half-built node is left with its threads running into interpreter exit.
 """
 from __future__ import annotations
 
@@ -15,6 +17,8 @@ import os
 import signal
 import sys
 import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from types import FrameType
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -38,6 +42,7 @@ class StopSignals:
         self.prog, self.grace_s = prog, grace_s
         self.signum: int | None = None
         self._raise = True
+        self._deferring = False
         self._done = threading.Event()
         self._previous = {}
         if threading.current_thread() is threading.main_thread():
@@ -48,8 +53,22 @@ class StopSignals:
             self._exit(signum, "a second signal")
         self.signum = signum
         threading.Thread(target=self._deadline, daemon=True, name="star-stop-deadline").start()
-        if self._raise:
+        if self._raise and not self._deferring:
             raise StopRequested(signum)
+
+    @contextmanager
+    def deferred(self) -> Iterator[None]:
+        """A first signal inside the block is raised when the block ends (the deadline runs
+        from the signal). For building nodes: a node whose constructor has started threads
+        (the sim's physics and render loops) but not returned cannot be destroyed, and its
+        threads would still run in C code when the interpreter exits (a segfault)."""
+        self._deferring = True
+        try:
+            yield
+        finally:
+            self._deferring = False
+        if self.signum is not None and self._raise:
+            raise StopRequested(self.signum)
 
     def unwinding(self) -> None:
         """Cleanup has begun: a first signal from now on only arms the deadline (raising
