@@ -32,7 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="star-ops", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--timeout", type=float, default=10.0,
-                        help="seconds to wait for a service or node (10)")
+                        help="seconds to wait for a service or node, or (health) for discovery (10)")
     sub = parser.add_subparsers(dest="command", required=True)
     episode = sub.add_parser("episode", help="start, stop or discard a recorder episode")
     episode.add_argument("action", choices=list(EPISODE_SERVICES))
@@ -81,7 +81,7 @@ def _run(args: argparse.Namespace) -> int:
             return ops.set_bool(args.node, "engaged", args.action == "engage", args.timeout)
         if args.command == "sim":
             return ops.sim_reset(args.task, args.seed, args.timeout)
-        return ops.health(args.seconds, args.max_age_s)
+        return ops.health(args.seconds, args.max_age_s, args.timeout)
 
 
 class OpsNode:
@@ -148,8 +148,13 @@ class OpsNode:
             return 1
         return self.trigger("sim/reset", timeout)
 
-    def health(self, seconds: float, max_age_s: float) -> int:
-        """Listen to every contract topic for ``seconds``; print one row per topic."""
+    def health(self, seconds: float, max_age_s: float, discovery_s: float = 10.0) -> int:
+        """Listen to every contract topic for ``seconds``; print one row per topic.
+
+        The window opens once discovery has settled (the set of topics with publishers
+        unchanged for :data:`DISCOVERY_SETTLE_S`, at most ``discovery_s``): a new process does
+        not see the graph at once, and a window opened before would call live topics missing.
+        """
         from rosgraph_msgs.msg import Clock
 
         from star_msgs_py.contract import TOPICS, message_class
@@ -176,6 +181,10 @@ class OpsNode:
         subs.append(self.node.create_subscription(
             Clock, TOPICS["clock"].name, lambda m: clock.append(stamp_to_ns(m.clock)),
             subscriber_qos(TOPICS["clock"])))
+        self._await_discovery([spec.name for spec in TOPICS.values()], discovery_s)
+        for observed in seen.values():
+            observed.count = 0
+        clock.clear()
         time.sleep(seconds)
         for key, spec in TOPICS.items():
             seen[key].publishers = self.node.count_publishers(spec.name)
@@ -189,6 +198,22 @@ class OpsNode:
         for sub in subs:
             self.node.destroy_subscription(sub)
         return 0 if all(r.status == "ok" for r in rows) else 1
+
+    def _await_discovery(self, names: list[str], timeout: float) -> None:
+        """Return once some of ``names`` have publishers and that set stayed the same for
+        :data:`DISCOVERY_SETTLE_S`, or after ``timeout`` (nothing there: all are missing)."""
+        deadline = time.monotonic() + timeout
+        published, since = frozenset(), time.monotonic()
+        while time.monotonic() < deadline:
+            now = frozenset(n for n in names if self.node.count_publishers(n))
+            if now != published:
+                published, since = now, time.monotonic()
+            elif published and time.monotonic() - since >= DISCOVERY_SETTLE_S:
+                return
+            time.sleep(0.05)
+
+
+DISCOVERY_SETTLE_S = 0.5
 
 
 if __name__ == "__main__":
