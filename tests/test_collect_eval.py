@@ -125,3 +125,24 @@ def test_wilson_interval_matches_the_textbook_values():
     assert wilson_interval(18, 20) == pytest.approx((0.699, 0.972), abs=1e-3)
     assert wilson_interval(0, 20) == pytest.approx((0.0, 0.161), abs=1e-3)
     assert wilson_interval(20, 20)[1] == 1.0 and wilson_interval(0, 0) == (0.0, 1.0)
+
+
+def test_an_episode_that_fails_to_export_is_left_out_and_the_others_go_in(tmp_path):
+    from star_policy.collect import export_kept
+    from star_teleop.recording.synthetic_traffic import SyntheticRobot
+    from synthetic_episodes import full_episode_stamps, write_episode
+
+    good = write_episode(tmp_path, SyntheticRobot(seed=0, image_scale=0.1),
+                         full_episode_stamps(1.0), name="good")
+    cut = write_episode(tmp_path, SyntheticRobot(seed=1, image_scale=0.1),
+                        full_episode_stamps(1.0), name="cut")
+    cut.write_bytes(cut.read_bytes()[:len(cut.read_bytes()) // 2])     # a recorder crash
+    entries = [{"mcap": str(cut), "kept": True}, {"mcap": str(good), "kept": True},
+               {"mcap": None, "kept": False}]
+    lines = []
+    index = export_kept(entries, tmp_path / "dataset", lines.append)
+    assert len(index["episodes"]) == 1 and entries[1]["frames"] == index["frames"] > 0
+    assert "frames" not in entries[0] and "unfinished" in entries[0]["export_error"]
+    assert len(lines) == 1 and str(cut) in lines[0]
+    with pytest.raises(RuntimeError, match="none of the kept episodes"):
+        export_kept(entries[:1], tmp_path / "empty", lines.append)

@@ -83,8 +83,6 @@ def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, see
     export the kept ones into one dataset; returns the report (also written to
     ``<output>/collect.json``)."""
     from star_sim_bridge.expert_node import ExpertNode
-    from star_teleop.dataset.export import export_episode, write_dataset_index
-    from star_teleop.dataset.settings import ExportSettings
     from star_teleop.record_node import RecorderNode
 
     if episodes < 1:
@@ -110,49 +108,88 @@ def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, see
         total = len(tasks) * episodes
         for n, (name, k) in enumerate((t, k) for t in tasks for k in range(episodes)):
             wall = time.monotonic()
-            recorder.set_parameters([Parameter("task", value=name)])
-            start = session.reset(name, seed + k, timeout_s).episode_start_ns   # drops older plans
-            wait_for(lambda: expert.playing == start or refused_at(expert, start),
-                     timeout_s, "the expert's plan")
-            if expert.playing != start:
-                raise RuntimeError(f"the scripted expert refused: {expert.refused[1]}")
-            started = call(clients["recorder/start"].call_async(trigger.Request()),
-                           timeout_s, "recorder start")
-            if not started.success:
-                raise RuntimeError(f"recorder start failed: {started.message}")
-            start_ns = session.now_ns()
-            wait_for(lambda: not expert.executing.is_set(), timeout_s, "the expert's episode")
-            status = session.status
-            keep = keep_failed or any(status.completed)
-            end = "recorder/stop" if keep else "recorder/discard"
-            stopped = call(clients[end].call_async(trigger.Request()), timeout_s, end)
-            if not stopped.success:
-                raise RuntimeError(f"{end} failed: {stopped.message}")
-            sim_s = (session.now_ns() - start_ns) / 1e9
-            entry = {"task": name, "seed": seed + k, "mcap": started.message if keep else None,
-                     "kept": keep, "sequence": status.sequence,
-                     "task_completion_rate": status.task_completion_rate,
-                     "success": status.success, "sim_s": round(sim_s, 2),
-                     "wall_s": round(time.monotonic() - wall, 2)}
+            try:
+                entry = _record_episode(session, expert, recorder, clients, name, seed + k,
+                                        keep_failed, timeout_s)
+            except (RuntimeError, TimeoutError) as exc:   # this episode is lost, not the run
+                _discard_quietly(clients["recorder/discard"], trigger, timeout_s)
+                entry = {"task": name, "seed": seed + k, "mcap": None, "kept": False,
+                         "error": f"{type(exc).__name__}: {exc}"}
+            entry["wall_s"] = round(time.monotonic() - wall, 2)
             report["episodes"].append(entry)
-            log(f"[collect] episode {n + 1}/{total} {name} seed {seed + k}: subtasks "
-                f"{status.sequence} (TCR {status.task_completion_rate:.2f}), {sim_s:.1f} sim s in "
-                f"{entry['wall_s']:.1f} s{'' if keep else ', discarded'}")
-    report["success_rate"] = {t: sum(e["success"] for e in report["episodes"] if e["task"] == t)
+            log(f"[collect] episode {n + 1}/{total} {name} seed {seed + k}: " + (
+                f"failed: {entry['error']}" if "error" in entry else
+                f"subtasks {entry['sequence']} (TCR {entry['task_completion_rate']:.2f}), "
+                f"{entry['sim_s']:.1f} sim s in {entry['wall_s']:.1f} s"
+                f"{'' if entry['kept'] else ', discarded'}"))
+    report["success_rate"] = {t: sum(e.get("success", False) for e in report["episodes"] if e["task"] == t)
                               / episodes for t in tasks}
-    settings = ExportSettings.from_file()
     dataset = output / "dataset"
-    kept = [e for e in report["episodes"] if e["kept"]]
-    if not kept:
-        raise RuntimeError(f"the expert completed no subtask in any of the {total} episodes")
-    for entry in kept:
-        entry["frames"] = export_episode(entry["mcap"], dataset, settings, progress=False).frames
-    index = write_dataset_index(dataset, settings)
-    report["dataset"] = str(dataset)
-    report["frames"] = index["frames"]
-    (output / REPORT).write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+    try:
+        if not any(e["kept"] for e in report["episodes"]):
+            raise RuntimeError(f"no episode to export: in all {total} the expert completed no "
+                               "subtask or the episode failed")
+        index = export_kept(report["episodes"], dataset, log)
+        report["dataset"] = str(dataset)
+        report["frames"] = index["frames"]
+    finally:                     # what happened to every episode is on record either way
+        (output / REPORT).write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
     log(f"[collect] dataset {dataset}: {len(index['episodes'])} episodes, {index['frames']} frames")
     return report
+
+
+def _record_episode(session: SimSession, expert, recorder, clients: dict, task: str, seed: int,
+                    keep_failed: bool, timeout_s: float) -> dict:
+    """Reset to ``task``/``seed``, record the expert's episode, keep or discard it; its entry."""
+    trigger = contract.service_class(SERVICES["recorder/start"].srv_type)
+    recorder.set_parameters([Parameter("task", value=task)])
+    start = session.reset(task, seed, timeout_s).episode_start_ns   # drops older plans
+    wait_for(lambda: expert.playing == start or refused_at(expert, start),
+             timeout_s, "the expert's plan")
+    if expert.playing != start:
+        raise RuntimeError(f"the scripted expert refused: {expert.refused[1]}")
+    started = call(clients["recorder/start"].call_async(trigger.Request()),
+                   timeout_s, "recorder start")
+    if not started.success:
+        raise RuntimeError(f"recorder start failed: {started.message}")
+    start_ns = session.now_ns()
+    wait_for(lambda: not expert.executing.is_set(), timeout_s, "the expert's episode")
+    status = session.status
+    keep = keep_failed or any(status.completed)
+    end = "recorder/stop" if keep else "recorder/discard"
+    stopped = call(clients[end].call_async(trigger.Request()), timeout_s, end)
+    if not stopped.success:
+        raise RuntimeError(f"{end} failed: {stopped.message}")
+    return {"task": task, "seed": seed, "mcap": started.message if keep else None, "kept": keep,
+            "sequence": status.sequence, "task_completion_rate": status.task_completion_rate,
+            "success": status.success, "sim_s": round((session.now_ns() - start_ns) / 1e9, 2)}
+
+
+def _discard_quietly(client, trigger, timeout_s: float) -> None:
+    """After a failed episode: discard a recording it may have left open (none: refused)."""
+    try:
+        call(client.call_async(trigger.Request()), timeout_s, "recorder discard")
+    except TimeoutError:
+        pass
+
+
+def export_kept(entries: list[dict], dataset: Path, log=print) -> dict:
+    """Export every kept episode of ``entries`` into ``dataset`` and write its index (returned).
+    An episode that fails to export gets ``export_error`` and stays out; the others go in."""
+    from star_teleop.dataset.export import export_episode, write_dataset_index
+    from star_teleop.dataset.settings import ExportSettings
+
+    settings = ExportSettings.from_file()
+    for entry in (e for e in entries if e["kept"]):
+        try:
+            entry["frames"] = export_episode(entry["mcap"], dataset, settings,
+                                             progress=False).frames
+        except (ValueError, OSError) as exc:     # ExportError is a ValueError
+            entry["export_error"] = f"{type(exc).__name__}: {exc}"
+            log(f"[collect] {entry['mcap']} left out of the dataset: {entry['export_error']}")
+    if not any("frames" in e for e in entries):
+        raise RuntimeError(f"none of the kept episodes could be exported to {dataset}")
+    return write_dataset_index(dataset, settings)
 
 
 @cli_main("star-collect")
@@ -194,6 +231,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                      variation_seed=args.variation_seed, overwrite=True)
     for name, rate in report["success_rate"].items():
         print(f"[collect] {name}: {rate * args.episodes:.0f} of {args.episodes} episodes succeeded")
+    lost = [e for e in report["episodes"] if "error" in e or "export_error" in e]
+    if lost:
+        print(f"[collect] {len(lost)} episode(s) failed to record or export: see "
+              f"{args.output / REPORT}", file=sys.stderr)
     return 0
 
 
