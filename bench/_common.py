@@ -65,3 +65,14 @@ def run_logged(cmd: Sequence[str], log_path: Path, tag: str,
         tail = log_path.read_text(encoding="utf-8", errors="replace")[-3000:]
         raise RuntimeError(f"{cmd[0]} failed ({code}) after {wall:.0f} s; {log_path}:\n{tail}")
     return wall
+
+
+def merged_dataset(collections: Sequence[Path], out: Path, tag: str) -> Path:
+    """The training dataset of star-collect outputs: a single one's own, or their episodes merged
+    by star-export into ``out/dataset``."""
+    if len(collections) == 1:
+        return Path(collections[0]) / "dataset"
+    dataset = out / "dataset"
+    run_logged(["star-export", *(str(Path(c) / "episodes") for c in collections), "-o",
+                str(dataset), "--overwrite", "--no-progress"], out / "export.log", tag)
+    return dataset

@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, run_logged  # noqa: E402
+from _common import merged_dataset, print_table, run_logged  # noqa: E402
 
 DEFAULT_TASKS = "earbud_flipping,stacked_book_retrieval"
 EVAL_S_PER_TRIAL = 40.0      # wall s per lockstep trial of the sim preset (earbud: 20-57 s measured here)
@@ -125,13 +125,8 @@ def main() -> int:
             ["star-collect", "--output", str(out / "collect"), "--task", ",".join(tasks),
              "--episodes", str(args.episodes), "--seed", "0", "--fast",
              "--render-size", str(args.render_size)], out / "collect.log", "learn", progress)
-        dataset, sources = out / "collect" / "dataset", [out / "collect"]
-    elif len(args.data) == 1:
-        dataset, sources = args.data[0] / "dataset", args.data
-    else:
-        dataset, sources = out / "dataset", args.data
-        run_logged(["star-export", *(str(d / "episodes") for d in args.data), "-o", str(dataset),
-                    "--no-progress"], out / "export.log", "learn")
+    sources = args.data or [out / "collect"]
+    dataset = merged_dataset(sources, out, "learn")
     collected = {"episodes": [e for d in sources for e in json.loads(
         (d / "collect.json").read_text(encoding="utf-8"))["episodes"] if e.get("kept", True)]}
     missing = [t for t in tasks if not any(e["task"] == t for e in collected["episodes"])]

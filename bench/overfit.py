@@ -33,7 +33,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table, run_logged  # noqa: E402
+from _common import merged_dataset, print_table, run_logged  # noqa: E402
 
 
 def run(cmd: list[str], log_path: Path) -> float:
@@ -51,14 +51,10 @@ def collect(out: Path, args) -> tuple[Path, list[dict], float]:
                      *(["--fast"] if args.fast else [])], out / f"collect_{v}.log")
         report = json.loads((target / "collect.json").read_text(encoding="utf-8"))
         entries += [{**e, "variation_seed": v} for e in report["episodes"]]
-    if args.variations == 1:
-        return out / "collect" / "variation_0" / "dataset", entries, wall
-    dataset = out / "dataset"
-    episodes = [str(out / "collect" / f"variation_{v}" / "episodes")
-                for v in range(args.variations)]
-    wall += run(["star-export", *episodes, "-o", str(dataset), "--overwrite", "--no-progress"],
-                out / "export.log")
-    return dataset, entries, wall
+    start = time.monotonic()
+    dataset = merged_dataset([out / "collect" / f"variation_{v}" for v in range(args.variations)],
+                             out, "overfit")
+    return dataset, entries, wall + time.monotonic() - start
 
 
 def closed_loop(command: list[str], report: Path, log: Path) -> tuple[dict, float]:

@@ -17,7 +17,6 @@ state, action, forces and instructions (a few KB per frame) are read once up fro
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -28,7 +27,7 @@ import torch
 from star_msgs_py.contract import ACTION_HORIZON, SIDES
 from star_msgs_py.vectors import to_relative
 from star_teleop.dataset import layout
-from star_teleop.dataset.reader import episode_paths, open_episode
+from star_teleop.dataset.reader import EpisodeFiles, episode_paths, open_episode
 
 from ..model.config import ModelConfig
 from ..model.normalization import NormStats, VectorStats
@@ -124,8 +123,7 @@ class ChunkDataset(torch.utils.data.Dataset):
         self.episodes = [self._load(p) for p in self.paths]
         lengths = np.array([len(e.state) for e in self.episodes])
         self._starts = np.concatenate([[0], np.cumsum(lengths)])
-        self._files: dict[int, object] = {}
-        self._pid = os.getpid()
+        self.files = EpisodeFiles(self.paths)
 
     @staticmethod
     def _load(path: Path) -> _Episode:
@@ -144,17 +142,10 @@ class ChunkDataset(torch.utils.data.Dataset):
         episode = int(np.searchsorted(self._starts, index, side="right") - 1)
         return episode, int(index - self._starts[episode])
 
-    def _file(self, episode: int):
-        if os.getpid() != self._pid:            # a DataLoader worker: its own handles
-            self._files, self._pid = {}, os.getpid()
-        if episode not in self._files:
-            self._files[episode] = open_episode(self.paths[episode])
-        return self._files[episode]
-
     def raw_observation(self, index: int) -> RawObservation:
         """The contract-level observation of a sample (what the robot would give the policy)."""
         e, t = self.locate(index)
-        h5 = self._file(e)
+        h5 = self.files[e]
         images = {name: h5[layout.image_key(name)][t] for name in self.cfg.vision.cameras}
         tactile = (np.stack([h5[layout.tactile_image_key(s)][t] for s in SIDES])
                    if self.cfg.recipe.use_tactile else None)
@@ -170,11 +161,6 @@ class ChunkDataset(torch.utils.data.Dataset):
         return TrainingBatch(self.builder([self.raw_observation(index)]),
                              torch.from_numpy(actions)[None], torch.from_numpy(valid)[None],
                              torch.from_numpy(future)[None])
-
-    def __getstate__(self) -> dict:             # h5py handles do not cross process boundaries
-        state = dict(self.__dict__)
-        state["_files"] = {}
-        return state
 
 
 class StepBatchSampler(torch.utils.data.Sampler[list[int]]):

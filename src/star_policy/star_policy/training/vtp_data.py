@@ -10,7 +10,6 @@ encoder. Forces (a few KB per frame) are read once to index the pairs; images la
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +17,7 @@ import torch
 
 from star_msgs_py.contract import SIDES
 from star_teleop.dataset import layout
-from star_teleop.dataset.reader import episode_paths, open_episode
+from star_teleop.dataset.reader import EpisodeFiles, episode_paths, open_episode
 
 from ..model.preprocessing import resize_with_pad
 
@@ -47,28 +46,15 @@ class VTPPairDataset(torch.utils.data.Dataset):
             raise ValueError(f"{self.dataset_dir}: no frame with a non-zero tactile signal "
                              "(VTP trains on frames with touch)")
         self.pairs = np.asarray(pairs, dtype=np.int64)          # (N, 3) episode, frame, hand
-        self._files: dict[int, object] = {}
-        self._pid = os.getpid()
+        self.files = EpisodeFiles(self.paths)
 
     def __len__(self) -> int:
         return len(self.pairs)
 
-    def _file(self, episode: int):
-        if os.getpid() != self._pid:            # a DataLoader worker: its own handles
-            self._files, self._pid = {}, os.getpid()
-        if episode not in self._files:
-            self._files[episode] = open_episode(self.paths[episode])
-        return self._files[episode]
-
     def __getitem__(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
         e, t, h = (int(v) for v in self.pairs[index])
-        h5, side = self._file(e), SIDES[h]
+        h5, side = self.files[e], SIDES[h]
         wrist = resize_with_pad(h5[layout.image_key(wrist_camera(side))][t], self.image_size)
         tactile = torch.from_numpy(np.asarray(h5[layout.tactile_image_key(side)][t],
                                               dtype=np.float32))
         return wrist, tactile
-
-    def __getstate__(self) -> dict:             # h5py handles do not cross process boundaries
-        state = dict(self.__dict__)
-        state["_files"] = {}
-        return state

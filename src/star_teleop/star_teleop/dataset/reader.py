@@ -3,6 +3,8 @@ loader needs. Open one ``h5py.File`` per worker process; frames are independent 
 from __future__ import annotations
 
 import json
+import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import h5py
@@ -40,6 +42,27 @@ def open_episode(path: str | Path) -> h5py.File:
         raise ValueError(f"{path} has format version {handle.attrs['format_version']}, this "
                          f"reader knows up to {layout.FORMAT_VERSION}")
     return handle
+
+
+class EpisodeFiles:
+    """Episode files opened on first use and kept open, per process: ``files[e]`` is episode
+    ``e``'s handle. A DataLoader worker (forked or unpickled) opens its own, since h5py handles
+    do not cross process boundaries."""
+
+    def __init__(self, paths: Sequence[str | Path]):
+        self.paths = list(paths)
+        self._open: dict[int, h5py.File] = {}
+        self._pid = os.getpid()
+
+    def __getitem__(self, episode: int) -> h5py.File:
+        if os.getpid() != self._pid:
+            self._open, self._pid = {}, os.getpid()
+        if episode not in self._open:
+            self._open[episode] = open_episode(self.paths[episode])
+        return self._open[episode]
+
+    def __getstate__(self) -> dict:
+        return {"paths": self.paths, "_open": {}, "_pid": None}
 
 
 def read_frame(episode: h5py.File, k: int) -> dict[str, np.ndarray | str]:
