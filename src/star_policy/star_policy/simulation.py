@@ -132,8 +132,7 @@ class SimSession:
         """Stop the sim loop, the executor, every node and the context."""
         if self.sim is not None:
             self.sim.runner.stop()
-            time.sleep(0.3)               # let callbacks queued by the loop finish
-        self._spin.stop()
+        self._spin.stop()                 # joins the spinners and drains their callbacks
         for node in reversed(self.nodes):
             node.destroy_node()
         self.context.try_shutdown()
