@@ -106,4 +106,5 @@ def test_sim_reset_and_health(ros):
     # real time (the rate is what the machine gives, not behaviour to assert)
     assert rows["/joint_states"].split()[0] in ("ok", "slow") and "sim time" in rows["/joint_states"]
     assert rows["/left_arm/ee_command"].startswith("missing")
+    assert rows["/star/instruction"].split()[0] == "ok" and " - s" in rows["/star/instruction"]
     assert "topics ok (listener on sim time)" in health.stdout.splitlines()[-1]

@@ -168,9 +168,11 @@ class OpsNode:
         clock: list[int] = []
 
         def on_message(key: str):
+            stamped = "header" in message_class(TOPICS[key].msg_type).get_fields_and_field_types()
+
             def record(data: bytes) -> None:
                 seen[key].count += 1
-                stamp = header_stamp_ns(data)
+                stamp = header_stamp_ns(data) if stamped else None   # (a String has no stamp)
                 if stamp is not None:
                     seen[key].newest_stamp_ns = stamp
             return record
@@ -182,8 +184,9 @@ class OpsNode:
             Clock, TOPICS["clock"].name, lambda m: clock.append(stamp_to_ns(m.clock)),
             subscriber_qos(TOPICS["clock"])))
         self._await_discovery([spec.name for spec in TOPICS.values()], discovery_s)
-        for observed in seen.values():
-            observed.count = 0
+        for key, observed in seen.items():
+            if TOPICS[key].qos != "latched":    # a latched sample came once, at matching
+                observed.count = 0
         clock.clear()
         time.sleep(seconds)
         for key, spec in TOPICS.items():
