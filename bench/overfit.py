@@ -18,7 +18,10 @@ Steps, each through the stack's own commands (subprocesses):
    steps (what the node executes before it replans) and the whole chunk; holding the current
    state gives the scale.
 5. ``star-eval --checkpoint RUN/checkpoints/last --task T --seed S --episodes 1`` (lockstep),
-   once per noise seed (``--trials``), for 1.5x the longest demonstration or until success.
+   once per noise seed (``--trials``), for 1.5x the longest demonstration or until success,
+   each trial recorded (``--mcap``).
+6. The trials against the demonstrations (``bench/trajectories.py``): when each hand first
+   touched and lifted, and a chart of EE height, hand closure and touch over time.
 
     python bench/overfit.py [--task earbud_flipping] [--seed 0] [--variations 4]
                             [--recipe overfit] [--steps N] [--trials 3] [--out out/bench/overfit]
@@ -83,6 +86,23 @@ def offline_errors(checkpoint: Path, dataset: Path, every: int) -> dict:
     errors = offline_chunk_errors(infer, data, range(0, len(data), every), steps=(10, None))
     errors["wall_s"] = time.monotonic() - start
     return errors
+
+
+def compare_trajectories(out: Path, dataset: Path) -> None:
+    """The trials' episodes against the demonstrations: events table and chart."""
+    from trajectories import chart, event_rows, export_trials, read_trace
+
+    from star_teleop.dataset.reader import episode_paths
+
+    shutil.rmtree(out / "trial_dataset", ignore_errors=True)
+    trials = [read_trace(p, f"noise {k}") for k, p in
+              enumerate(export_trials(out / "trial_mcap", out / "trial_dataset"))]
+    demos = [read_trace(p, f"{k}") for k, p in enumerate(episode_paths(dataset))]
+    print_table(f"Where the trials leave the demonstrations (touch: summed force > 1 N; lift: "
+                f"5 mm above the height at touch); chart {out / 'trajectories.png'}",
+                ["episode", "side", "first touch (s)", "lift after it (s)", "peak force (N)"],
+                event_rows(demos, trials))
+    chart(demos, trials, out / "trajectories.png", f"overfit check: {dataset}")
 
 
 def error_cells(errors) -> str:
@@ -150,7 +170,8 @@ def main() -> int:
     for noise in range(args.trials):
         report, wall = closed_loop(
             ["star-eval", "--checkpoint", str(checkpoint), *eval_common, "--seconds",
-             f"{seconds:.1f}", "--noise-seed", str(noise)],
+             f"{seconds:.1f}", "--noise-seed", str(noise), "--mcap",
+             str(out / "trial_mcap" / f"noise{noise}"), "--keep-all-mcap"],
             out / f"eval_noise{noise}.json", out / f"eval_noise{noise}.log")
         trials.append(report["trials"][0])
         eval_s += wall
@@ -175,6 +196,7 @@ def main() -> int:
           f"train {train_s:.0f} s, eval {eval_s:.0f} s"],
          ["holding the current state (scale)", "-", "-", "-", error_cells(errors["hold"][10]),
           error_cells(errors["hold"]["all"]), "-"]])
+    compare_trajectories(out, dataset)
     print(f"\n[overfit] total {result['wall_s']:.0f} s: collection {collect_s:.0f} s, replay "
           f"{replay_s:.0f} s, training {train_s:.0f} s, offline errors "
           f"{errors['wall_s']:.0f} s, closed loop {eval_s:.0f} s; report {out / 'overfit.json'}")
