@@ -211,8 +211,8 @@ def node_main(prog: str, description: str, make_nodes: Callable[[], Sequence],
     executor (see :class:`SpinThread` for why not a multi-threaded one); the GIL switch
     interval is shortened for the nodes' own worker threads. Either signal, in any state (in a
     callback; while the nodes are built it waits until they are), unwinds to the nodes'
-    ``destroy_node`` (which seals what they write) and exits 0; cleanup cut short by :mod:`star_msgs_py.stop_signals`'s
-    deadline exits 128 + the signal. rclpy's own signal handlers are not installed. Malformed ROS
+    ``destroy_node`` (which seals what they write) and exits 0; cleanup cut short by
+    :mod:`star_msgs_py.stop_signals`'s deadline exits 128 + the signal. rclpy's own signal handlers are not installed. Malformed ROS
     arguments, and a user error raised while the nodes are built (a missing parameter, a bad
     value, a missing file: see :mod:`star_msgs_py.cli`), end as one line and exit status 2;
     ``STAR_DEBUG=1`` shows their traceback. ``STAR_USE_SIM_TIME=1`` in the environment sets

@@ -122,8 +122,8 @@ def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, see
                 f"subtasks {entry['sequence']} (TCR {entry['task_completion_rate']:.2f}), "
                 f"{entry['sim_s']:.1f} sim s in {entry['wall_s']:.1f} s"
                 f"{'' if entry['kept'] else ', discarded'}"))
-    report["success_rate"] = {t: sum(e.get("success", False) for e in report["episodes"] if e["task"] == t)
-                              / episodes for t in tasks}
+    report["success_rate"] = {t: sum(e.get("success", False) for e in report["episodes"]
+                                     if e["task"] == t) / episodes for t in tasks}
     dataset = output / "dataset"
     try:
         if not any(e["kept"] for e in report["episodes"]):
