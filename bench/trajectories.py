@@ -3,10 +3,10 @@ episode leaves the expert's. Reads exported episodes (30 Hz HDF5, star-export) o
 recorded by ``star-eval --mcap`` is exported first.
 
 For each side: the EE height (mm), the thumb-index pinch closure (mean of the thumb and index
-MCP joints, rad: what every task's grasp closes; the other fingers mostly hold a pre-shape) and the summed
-tactile force (N) over time, drawn as one chart (demonstrations grey, trials coloured), and the
-events a reader checks first: when a hand first touched (summed force above ``TOUCH_N``) and
-when it first lifted ``LIFT_MM`` above its height at that touch.
+MCP joints, rad: what every task's grasp closes; the other fingers mostly hold a pre-shape) and
+the summed tactile force (N) over time, drawn as one chart (demonstrations grey, trials
+coloured), and the events a reader checks first: when a hand first touched (summed force above
+``TOUCH_N``) and when it first lifted ``LIFT_MM`` above its height at that touch.
 """
 from __future__ import annotations
 
