@@ -30,6 +30,19 @@ rates:
   episode_status: 10.0    # also published at once whenever a subtask completes
   task_detection: 30.0    # how often the subtask detectors look at the scene
 
+# Tracking disturbances for demonstrations (star_sim_bridge/disturbance.py; star-collect
+# --disturb): in seeded windows each arm and hand is sent a little off its commanded target
+# (a half-sine bump), never while its hand touches something; the recorded commands stay the
+# expert's own, leading back from the disturbed state. Off for everything else.
+disturbance:
+  enabled: false
+  rate_hz: 0.6              # windows per second per side
+  duration_s: [0.3, 0.8]
+  ee_m: 0.01                # peak EE position offset (m)
+  ee_rad: 0.05              # peak EE rotation (rad)
+  hand_rad: 0.08            # peak offset per hand joint (rad)
+  seed: 0                   # with the episode seed: the windows' draws
+
 # Offscreen rendering (MUJOCO_GL=egl; on CPU machines that is Mesa's software renderer).
 # width/height null: each camera's native resolution (contract.CAMERAS: head 1280x800, wrists
 # 640x528). Otherwise every camera renders its full field of view at width x height and its

@@ -32,6 +32,8 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
         "tactile_noise": "add the tactile sensor noise model",
         "lockstep.enabled": "wait for the policy node's permits (star-eval)",
         "lockstep.timeout_s": "no permit for this long: warn once, run free",
+        "disturbance.enabled": "send arms and hands off their targets in short windows (star-collect --disturb)",
+        "disturbance.seed": "with the episode seed: the disturbance windows' draws",
     },
     "glove": {
         "config_file": "teleop.yaml to read ('': config/teleop.yaml)",

@@ -4,6 +4,8 @@
 star_sim:
   ros__parameters:
     config_file: ''                                  # sim.yaml to read ('': config/sim.yaml); the parameters below override it
+    disturbance.enabled: false                       # send arms and hands off their targets in short windows (star-collect --disturb)
+    disturbance.seed: 0                              # with the episode seed: the disturbance windows' draws
     lockstep.enabled: false                          # wait for the policy node's permits (star-eval)
     lockstep.timeout_s: 30.0                         # no permit for this long: warn once, run free
     realtime: true                                   # pace at real time; false: as fast as the CPU allows (others: use_sim_time)

@@ -14,6 +14,7 @@ record. The output directory must be new, empty or a previous output of star-col
 ::
 
     star-collect --output out/demos --episodes 8 [--task all] [--seed 0] [--variation-seed 0]
+                 [--disturb]
 
 Layout: ``<output>/episodes/<name>/`` (recorded MCAP), ``<output>/dataset/`` (for star-train).
 """
@@ -77,11 +78,12 @@ def refused_at(expert, episode_start_ns: int) -> bool:
 
 def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, seed: int = 0,
             render_size: int = 224, keep_failed: bool = False, realtime: bool = True,
-            lockstep: bool = True, variation_seed: int = 0, overwrite: bool = False,
-            timeout_s: float = 300.0, log=print) -> dict:
+            lockstep: bool = True, variation_seed: int = 0, disturb: bool = False,
+            overwrite: bool = False, timeout_s: float = 300.0, log=print) -> dict:
     """Record ``episodes`` expert episodes of each task (seeds ``seed``, ``seed + 1``, ...) and
     export the kept ones into one dataset; returns the report (also written to
-    ``<output>/collect.json``)."""
+    ``<output>/collect.json``). ``disturb``: the sim's tracking disturbances, seeded by
+    ``variation_seed`` (:mod:`star_sim_bridge.disturbance`)."""
     from star_sim_bridge.expert_node import ExpertNode
     from star_teleop.record_node import RecorderNode
 
@@ -91,10 +93,11 @@ def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, see
     output = Path(output)
     prepare_output(output, overwrite)
     report = {"tasks": tasks, "source": "scripted expert (star_sim_bridge.expert)",
-              "variation_seed": variation_seed, "realtime": realtime, "lockstep": lockstep,
-              "episodes": []}
+              "variation_seed": variation_seed, "disturbed": disturb, "realtime": realtime,
+              "lockstep": lockstep, "episodes": []}
     with SimSession(task=tasks[0], seed=seed, render_size=render_size, realtime=realtime,
-                    lockstep=lockstep) as session:
+                    lockstep=lockstep,
+                    disturbance_seed=variation_seed if disturb else None) as session:
         expert = session.add(ExpertNode(context=session.context, parameter_overrides=[
             SIM_TIME, Parameter("variation_seed", value=int(variation_seed)),
             Parameter("lockstep.enabled", value=lockstep)]))
@@ -212,6 +215,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="keep episodes in which the expert completed no subtask")
     parser.add_argument("--fast", action="store_true",
                         help="run the sim as fast as the CPU allows (default: real time)")
+    parser.add_argument("--disturb", action="store_true",
+                        help="disturb the arms and hands off the expert's path in short windows "
+                             "(seeded by --variation-seed), so the demonstrations show the way "
+                             "back (DART); the recorded commands stay the expert's")
     parser.add_argument("--no-lockstep", action="store_true",
                         help="let the sim run free of the expert (default: lockstep, so the "
                              "demonstrations do not depend on the CPU)")
@@ -228,7 +235,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     report = collect(args.output, task=tasks, episodes=args.episodes, seed=args.seed,
                      render_size=args.render_size, keep_failed=args.keep_failed,
                      realtime=not args.fast, lockstep=not args.no_lockstep,
-                     variation_seed=args.variation_seed, overwrite=True)
+                     variation_seed=args.variation_seed, disturb=args.disturb, overwrite=True)
     for name, rate in report["success_rate"].items():
         print(f"[collect] {name}: {rate * args.episodes:.0f} of {args.episodes} episodes succeeded")
     lost = [e for e in report["episodes"] if "error" in e or "export_error" in e]

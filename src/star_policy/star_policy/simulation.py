@@ -47,7 +47,7 @@ class SimSession:
 
     def __init__(self, *, task: str, seed: int = 0, realtime: bool = False,
                  render_size: int = 224, tactile_noise: bool = True, launch_sim: bool = True,
-                 lockstep: bool = False):
+                 lockstep: bool = False, disturbance_seed: int | None = None):
         short_gil_switch_interval()       # many busy threads share this interpreter
         self.context = rclpy.Context()
         # No rclpy signal handlers: SIGINT/SIGTERM unwind the caller (star_msgs_py.stop_signals)
@@ -74,7 +74,9 @@ class SimSession:
                 Parameter("realtime", value=realtime), Parameter("tactile_noise", value=tactile_noise),
                 Parameter("render_width", value=render_size),
                 Parameter("render_height", value=render_size),
-                Parameter("lockstep.enabled", value=lockstep)]))
+                Parameter("lockstep.enabled", value=lockstep),
+                Parameter("disturbance.enabled", value=disturbance_seed is not None),
+                Parameter("disturbance.seed", value=int(disturbance_seed or 0))]))
 
     def add(self, node: Node) -> Node:
         """Spin ``node`` (created with ``context=session.context``), in an executor of its own."""

@@ -10,6 +10,7 @@ import yaml
 from star_msgs_py.contract import CameraSpec
 from star_msgs_py.paths import config_path
 
+from .disturbance import DisturbanceSettings
 from .kinematics import IkParams
 
 STREAMS = ("joint_states", "ee_pose", "tactile", "cameras", "clock", "episode_status",
@@ -47,13 +48,14 @@ class SimConfig:
     ik: IkParams
     lockstep: bool = False            # wait for the policy's permits (lockstep.py)
     lockstep_timeout_s: float = 30.0  # no permit for this long: warn once, run free
+    disturbance: DisturbanceSettings = DisturbanceSettings()   # off: the commands as sent
 
     @classmethod
     def load(cls, path: str | Path | None = None, **overrides) -> "SimConfig":
         """Read sim.yaml (default config/sim.yaml); keyword overrides replace top-level fields
         (``task``, ``seed``, ``realtime``, ``timestep``, ``tactile_noise``, ``lockstep``,
-        ``lockstep_timeout_s``, ``render`` as a
-        RenderSettings or a dict of its fields, ``rates`` merged into the file's rates)."""
+        ``lockstep_timeout_s``, ``render`` and ``disturbance`` as their settings or a dict of
+        fields to change, ``rates`` merged into the file's rates)."""
         path = path or config_path("sim.yaml")
         with open(path, encoding="utf-8") as handle:
             doc = yaml.safe_load(handle)
@@ -80,9 +82,12 @@ class SimConfig:
                      tactile_noise=bool(doc.get("tactile", {}).get("noise", True)),
                      ik=IkParams(**doc.get("ik", {})),
                      lockstep=bool(doc.get("lockstep", {}).get("enabled", False)),
-                     lockstep_timeout_s=float(doc.get("lockstep", {}).get("timeout_s", 30.0)))
-        if "render" in overrides and isinstance(overrides["render"], dict):
-            overrides["render"] = dataclasses.replace(config.render, **overrides["render"])
+                     lockstep_timeout_s=float(doc.get("lockstep", {}).get("timeout_s", 30.0)),
+                     disturbance=_disturbance(doc.get("disturbance") or {}))
+        for section in ("render", "disturbance"):
+            if isinstance(overrides.get(section), dict):
+                overrides[section] = dataclasses.replace(getattr(config, section),
+                                                         **overrides[section])
         if "rates" in overrides:
             overrides["rates"] = {**config.rates, **overrides["rates"]}
         config = dataclasses.replace(config, **overrides)
@@ -91,3 +96,9 @@ class SimConfig:
             raise ValueError(f"sim config needs positive rates and timestep, got "
                              f"{bad or config.timestep}")
         return config
+
+
+def _disturbance(doc: dict) -> DisturbanceSettings:
+    if "duration_s" in doc:
+        doc = {**doc, "duration_s": tuple(map(float, doc["duration_s"]))}
+    return DisturbanceSettings(**doc)

@@ -7,7 +7,8 @@ valid command holds). Parameters: ``config_file`` (default config/sim.yaml) and,
 it, ``task``, ``seed``, ``realtime``, ``render_width``/``render_height`` (0: native),
 ``tactile_noise``, ``lockstep.enabled`` / ``lockstep.timeout_s`` (the sim waits for the policy
 node's permits; its sensor topics are then reliable, so no sample the policy waits for is
-lost); ``topics.<contract key with dots>`` renames a topic. The ``task`` and ``seed``
+lost), ``disturbance.enabled`` / ``disturbance.seed`` (tracking disturbances for
+demonstrations, :mod:`~star_sim_bridge.disturbance`); ``topics.<contract key with dots>`` renames a topic. The ``task`` and ``seed``
 parameters take effect on the next call of the reset service, which answers a burst of up to
 ``services.queue_depth`` simultaneous calls (default 100), one after the other.
 """
@@ -61,9 +62,13 @@ class SimNode(Node):
         lockstep = self.declare_parameter("lockstep.enabled", defaults.lockstep).value
         lockstep_timeout = self.declare_parameter("lockstep.timeout_s",
                                                   defaults.lockstep_timeout_s).value
+        disturbance = {"enabled": self.declare_parameter(
+                           "disturbance.enabled", defaults.disturbance.enabled).value,
+                       "seed": self.declare_parameter(
+                           "disturbance.seed", defaults.disturbance.seed).value}
         config = SimConfig.load(path, task=task, seed=seed, realtime=realtime,
                                 tactile_noise=noise, lockstep=lockstep,
-                                lockstep_timeout_s=lockstep_timeout,
+                                lockstep_timeout_s=lockstep_timeout, disturbance=disturbance,
                                 render={"width": width or None, "height": height or None})
         keys = ("clock", "joint_states", "instruction", "episode/status", "sim/objects",
                 *(f"{s}_arm/ee_pose" for s in SIDES), *(f"{s}_hand/tactile" for s in SIDES),
@@ -87,6 +92,7 @@ class SimNode(Node):
         self.get_logger().info(
             f"simulating task {config.task!r} seed {config.seed}, realtime={config.realtime}, "
             f"{'lockstep, ' if config.lockstep else ''}"
+            f"{'tracking disturbances on, ' if config.disturbance.enabled else ''}"
             f"cameras at {'native size' if not width else f'{width}x{height}'}")
 
     def _topic_name(self, key: str) -> str:

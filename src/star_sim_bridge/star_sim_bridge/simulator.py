@@ -20,6 +20,7 @@ from star_msgs_py.taxels import default_layout
 
 from .config import SimConfig
 from .description.robot import BASE_JOINTS, arm_joint_names, load_robot_spec
+from .disturbance import Disturbances
 from .kinematics import ArmIK, IkResult, RobotKinematics
 from .scene import scene_mjcf
 from .tactile import TaxelSensor
@@ -130,16 +131,22 @@ class Simulation:
         self.sensor.reseed(seed)
         self.time_ns += self.dt_ns
         self.tracker.start(data, seed, self.time_ns)
+        self._episode_start_ns = self.time_ns
+        self.disturbances = (Disturbances(self.config.disturbance, seed)
+                             if self.config.disturbance.enabled else None)
 
     # -- commands ------------------------------------------------------------------------------
     def command_hand(self, side: str, names: list[str], positions: np.ndarray) -> HandCommandReport:
         """Position targets for some of a hand's 10 actuated joints; out-of-range ones clamp."""
         index = self._hand_index[side]
         applied, unknown, clamped = [], [], []
+        offset = self._disturbance(side, "hand_offset")
         for name, value in zip(names, np.asarray(positions, dtype=float)):
             if name not in index:
                 unknown.append(name)
                 continue
+            if offset is not None:
+                value += offset[index[name]]
             act = self._hand_act[side][index[name]]
             low, high = self.model.actuator_ctrlrange[act]
             if not low - _RANGE_SLACK_RAD <= value <= high + _RANGE_SLACK_RAD:
@@ -151,9 +158,22 @@ class Simulation:
     def command_ee(self, side: str, pose: np.ndarray) -> IkResult:
         """Move one hand base toward ``pose`` (7,) in base_link: IK from the current state."""
         k = SIDES.index(side)
+        move = self._disturbance(side, "ee_target")
+        if move is not None:
+            pose = move(pose)
         result = self.ik[side].solve(self.pin_configuration(), pose, seed=self._arm_goal[7 * k:7 * k + 7])
         self._arm_goal[7 * k:7 * k + 7] = result.q_arm
         return result
+
+    def _disturbance(self, side: str, kind: str):
+        """With disturbances on and the side's hand touching nothing: its hand-joint offsets
+        (``hand_offset``) or a function moving an EE target (``ee_target``) now; else None."""
+        if self.disturbances is None or self.true_taxel_forces(side).sum() > 0:
+            return None
+        t_s = (self.time_ns - self._episode_start_ns) / 1e9
+        if kind == "hand_offset":
+            return self.disturbances.hand_offset(side, t_s)
+        return lambda pose: self.disturbances.ee_target(side, t_s, pose)
 
     def command_base(self, twist: np.ndarray) -> bool:
         """Base velocity ``[vx, vy, vz, wx, wy, wz]`` in base_link (planar part used); True if
