@@ -6,7 +6,8 @@ Steps, each through the stack's own commands (subprocesses):
 
 1. ``star-collect --task T --seed S --episodes 1 --variation-seed v`` for v = 0..N-1: N expert
    demonstrations of the same scene, differing only by the expert's seeded per-episode variation
-   (timing, approach offsets, grasp points); ``star-export`` merges their recordings into one
+   (timing, approach offsets, grasp points) and, with ``--disturb``, by the sim's tracking
+   disturbances the expert recovers from; ``star-export`` merges their recordings into one
    dataset (one variation: that collection's dataset).
 2. Reference in the same run: ``star-eval --replay DATASET --task T --seed S`` (the recorded
    chunks of the seed's first demonstration through the policy node, lockstep): what a perfect
@@ -24,7 +25,8 @@ Steps, each through the stack's own commands (subprocesses):
    touched and lifted, and a chart of EE height, hand closure and touch over time.
 
     python bench/overfit.py [--task earbud_flipping] [--seed 0] [--variations 4]
-                            [--recipe overfit] [--steps N] [--trials 3] [--out out/bench/overfit]
+                            [--recipe overfit] [--steps N] [--trials 3] [--disturb]
+                            [--out out/bench/overfit]
 """
 from __future__ import annotations
 
@@ -51,7 +53,8 @@ def collect(out: Path, args) -> tuple[Path, list[dict], float]:
         wall += run(["star-collect", "--output", str(target), "--task", args.task,
                      "--episodes", "1", "--seed", str(args.seed), "--variation-seed", str(v),
                      "--render-size", str(args.render_size), "--overwrite",
-                     *(["--fast"] if args.fast else [])], out / f"collect_{v}.log")
+                     *(["--fast"] if args.fast else []), *(["--disturb"] if args.disturb else [])],
+                    out / f"collect_{v}.log")
         report = json.loads((target / "collect.json").read_text(encoding="utf-8"))
         entries += [{**e, "variation_seed": v} for e in report["episodes"]]
     start = time.monotonic()
@@ -121,6 +124,9 @@ def main() -> int:
     parser.add_argument("--every", type=int, default=5, help="offline error: every n-th frame")
     parser.add_argument("--render-size", type=int, default=64, help="camera images, square")
     parser.add_argument("--fast", action="store_true", help="star-collect --fast")
+    parser.add_argument("--disturb", action="store_true",
+                        help="star-collect --disturb: demonstrations that recover from "
+                             "tracking disturbances")
     parser.add_argument("--out", type=Path, default=Path("out/bench/overfit"))
     parser.add_argument("--reuse-data", action="store_true",
                         help="keep an earlier run's demonstrations in --out (skip step 1)")
@@ -130,7 +136,8 @@ def main() -> int:
         shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
     begin = time.monotonic()
-    result: dict = {"task": args.task, "seed": args.seed, "recipe": args.recipe}
+    result: dict = {"task": args.task, "seed": args.seed, "recipe": args.recipe,
+                    "disturbed": args.disturb}
 
     data_file = out / "demonstrations.json"
     if args.reuse_data and data_file.is_file():
