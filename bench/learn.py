@@ -101,6 +101,9 @@ def main() -> int:
     parser.add_argument("--trial-factor", type=float, default=1.5,
                         help="a trial's sim seconds: this times the task's longest demonstration")
     parser.add_argument("--render-size", type=int, default=64)
+    parser.add_argument("--disturb", action="store_true",
+                        help="star-collect --disturb: demonstrations recovering from the sim's "
+                             "tracking disturbances (DART)")
     parser.add_argument("--budget-min", type=float, default=90.0, help="the whole run's budget")
     parser.add_argument("--out", type=Path, default=Path("out/bench/learn"))
     parser.add_argument("--data", type=Path, nargs="+",
@@ -116,7 +119,7 @@ def main() -> int:
     clock = Clock(args.budget_min * 60)
     result: dict = {"tasks": tasks, "train_seeds": [0, args.episodes - 1],
                     "eval_seeds": [args.eval_seed, args.eval_seed + args.eval_episodes - 1],
-                    "recipe": args.recipe, "ablation": args.ablation}
+                    "recipe": args.recipe, "ablation": args.ablation, "disturbed": args.disturb}
     eval_estimate = len(tasks) * args.eval_episodes * EVAL_S_PER_TRIAL
 
     if args.data is None:
@@ -124,7 +127,8 @@ def main() -> int:
         result["collect_wall_s"] = run_logged(
             ["star-collect", "--output", str(out / "collect"), "--task", ",".join(tasks),
              "--episodes", str(args.episodes), "--seed", "0", "--fast",
-             "--render-size", str(args.render_size)], out / "collect.log", "learn", progress)
+             "--render-size", str(args.render_size), *(["--disturb"] if args.disturb else [])],
+            out / "collect.log", "learn", progress)
     sources = args.data or [out / "collect"]
     dataset = merged_dataset(sources, out, "learn")
     collected = {"episodes": [e for d in sources for e in json.loads(
