@@ -57,13 +57,16 @@ def test_pack_and_unpack_reject_bad_input():
         unpack(np.zeros(63))
 
 
-def test_relative_of_current_state_is_identity():
+def test_relative_of_current_state_is_identity_and_hand_targets_stay_absolute():
     s = random_vector()
     rel = to_relative(s, s)
     for side in ("left", "right"):
         ee = EE_SLICES[side]
         np.testing.assert_allclose(rel[ee], [0, 0, 0, 0, 0, 0, 1], atol=1e-6)
-        np.testing.assert_allclose(rel[HAND_SLICES[side]], 0, atol=1e-6)
+        np.testing.assert_allclose(rel[HAND_SLICES[side]], s[HAND_SLICES[side]], atol=1e-6)
+    target = random_vector()             # where a hand is sent does not depend on where it is
+    np.testing.assert_array_equal(to_relative(target, s)[HAND_SLICES["left"]],
+                                  to_relative(target, random_vector())[HAND_SLICES["left"]])
 
 
 def test_relative_round_trip_over_a_chunk():

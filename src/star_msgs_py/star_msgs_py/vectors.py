@@ -91,7 +91,16 @@ def check_vector(vector: np.ndarray, *, what: str = "state/action vector") -> np
 
 
 def to_relative(vectors: np.ndarray, state: np.ndarray) -> np.ndarray:
-    """Express absolute state/action vector(s) (..., 64) relative to the current state (64,)."""
+    """Express absolute state/action vector(s) (..., 64) as the model predicts them from the
+    current state (64,): EE poses relative to the current ones, hand joints absolute.
+
+    Why hand joints absolute (as openpi's grippers): a hand's joints are position servos that
+    an object blocks. Under contact the command leads the measured joint by the squeeze
+    (0.04 rad for a 5 N pinch), so a target relative to the measured joint encodes force, and a
+    policy that reproduces it where nothing blocks the finger closes it a little more at every
+    chunk: trained on 4 earbud demonstrations, the pinch crept to 1.4 rad in steps, where the
+    demonstrations never pass 0.32. An absolute target is where the finger is sent, blocked or
+    not."""
     v = check_vector(vectors).astype(np.float64)
     s = check_vector(state, what="current state").astype(np.float64)
     if s.shape != (STATE_DIM,):
@@ -107,7 +116,7 @@ def to_relative(vectors: np.ndarray, state: np.ndarray) -> np.ndarray:
         out[..., ee.start + 3:ee.stop] = rotations.canonical(
             rotations.multiply(rotations.conjugate(qs), q))
         hand = HAND_SLICES[side]
-        out[..., hand] = v[..., hand] - s[hand]
+        out[..., hand] = v[..., hand]
     return out.astype(np.float32)
 
 
@@ -125,5 +134,5 @@ def to_absolute(relative: np.ndarray, state: np.ndarray) -> np.ndarray:
         out[..., ee.start:ee.start + 3] = r[..., ee][..., :3] + s[ee][:3]
         out[..., ee.start + 3:ee.stop] = rotations.canonical(rotations.multiply(qs, q_rel))
         hand = HAND_SLICES[side]
-        out[..., hand] = r[..., hand] + s[hand]
+        out[..., hand] = r[..., hand]
     return out.astype(np.float32)
