@@ -96,6 +96,18 @@ def test_norm_stats_are_the_datasets_state_and_relative_action(dataset_dir):
         dataset_norm_stats(dataset_dir / "episodes")
 
 
+def test_statistics_from_before_absolute_hand_targets_are_refused(dataset_dir, tmp_path):
+    import json
+    import shutil
+
+    old = tmp_path / "old"
+    shutil.copytree(dataset_dir, old)
+    doc = json.loads((old / "norm_stats.json").read_text())
+    (old / "norm_stats.json").write_text(json.dumps({**doc, "version": 1}))
+    with pytest.raises(ValueError, match=r"version 1: .* export the dataset again"):
+        dataset_norm_stats(old)
+
+
 def test_per_step_action_stats_normalize_each_chunk_step_by_its_own_spread(dataset_dir):
     """action_stats per_step: (50, 64) statistics; step k's are those of every frame's step k
     (exact: the synthetic dataset is far below the reservoir size), and a training target's

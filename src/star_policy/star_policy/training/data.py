@@ -27,6 +27,7 @@ import torch
 from star_msgs_py.contract import ACTION_HORIZON, SIDES
 from star_msgs_py.vectors import to_relative
 from star_teleop.dataset import layout
+from star_teleop.dataset.norm_stats import NORM_STATS_VERSION
 from star_teleop.dataset.reader import EpisodeFiles, episode_paths, open_episode
 
 from ..model.config import ModelConfig
@@ -48,6 +49,10 @@ def dataset_norm_stats(dataset_dir: str | Path, mode: str = "quantile",
     if not path.is_file():
         raise FileNotFoundError(f"{path} not found: is {dataset_dir} a star-export dataset?")
     doc = json.loads(path.read_text(encoding="utf-8"))
+    if doc.get("version", 1) < NORM_STATS_VERSION:
+        raise ValueError(f"{path} is version {doc.get('version', 1)}: its relative_action "
+                         "statistics predate hand joints as absolute targets; export the "
+                         "dataset again (star-export)")
     key = ACTION_STATS[action_stats]
     if key not in doc:
         raise FileNotFoundError(f"{path} has no {key} statistics (exported by an older "

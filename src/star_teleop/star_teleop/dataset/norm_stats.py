@@ -21,6 +21,7 @@ from star_msgs_py.vectors import to_relative
 
 RESERVOIR_ROWS = 200_000
 NORM_STATS_FORMAT = "star-norm-stats"
+NORM_STATS_VERSION = 2    # 2: hand joints absolute in relative_action (vectors.to_relative)
 
 
 class StatsAccumulator:
@@ -92,7 +93,7 @@ def compute_norm_stats(episodes: Iterable[tuple[np.ndarray, np.ndarray]],
     steps: list[dict] = []
     for accumulator in per_step:   # a step no episode reaches: the chunk repeats the one before
         steps.append(accumulator.result() if accumulator.count or not steps else steps[-1])
-    return {"format": NORM_STATS_FORMAT, "version": 1, "episodes": episodes_seen,
+    return {"format": NORM_STATS_FORMAT, "version": NORM_STATS_VERSION, "episodes": episodes_seen,
             "horizon": horizon, "state": state.result(), "action": action.result(),
             "relative_action": relative.result(),
             "relative_action_per_step": {key: [step[key] for step in steps] for key in steps[0]}}
