@@ -1,14 +1,14 @@
-"""The 64-dim state/action layout (docs/contract.md) and its relative-to-current-state form.
+"""The 64-dim state/action layout (docs/contract.md) and the form the model predicts actions in.
 
 Layout (34 active dims, then 30 zeros)::
 
     [ left EE xyz + quat xyzw (7) | right EE (7) | left hand (10) | right hand (10) | 0 x 30 ]
 
-Relative form, w.r.t. the current state ``s`` (used for model input and output):
+Model form, w.r.t. the current state ``s`` (the action chunks the policy predicts):
 
 * EE position: ``p_rel = p - p_s`` (metres, in the robot base frame);
 * EE orientation: ``q_rel = conj(q_s) * q`` (rotation in the current EE frame), sign with w >= 0;
-* hand joints: ``j_rel = j - j_s``; padding stays zero.
+* hand joints: absolute targets ``j`` (see :func:`to_relative` for why); padding stays zero.
 
 ``to_absolute`` inverts it exactly: ``q = q_s * q_rel``.
 """

@@ -1,7 +1,7 @@
 """The policy: one contract-level observation -> one 50 x 64 action chunk (what the node calls).
 
-Actions come back unnormalized, in the dataset's action representation (relative to the
-current state, star_msgs_py.vectors), float32, with the 30 padding dims exactly zero;
+Actions come back unnormalized, in the dataset's action representation (EE poses relative to
+the current state, hand joints absolute: star_msgs_py.vectors), float32, with the 30 padding dims exactly zero;
 ``vectors.to_absolute`` turns them into commands.
 """
 from __future__ import annotations
