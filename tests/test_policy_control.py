@@ -25,7 +25,7 @@ def state_vector(x=0.5, hand=0.0):
 
 
 def relative_chunk(dx_per_step=0.0, horizon=50, joints=0.0):
-    """Relative chunk: the left EE moves dx per step along x, hands offset by ``joints``."""
+    """A chunk in the model's form: the left EE moves dx per step along x, hand targets ``joints``."""
     chunk = np.zeros((horizon, 64), np.float32)
     for ee in EE_SLICES.values():
         chunk[:, ee.start + 6] = 1.0
@@ -130,27 +130,32 @@ def test_temporal_ensemble_weights_older_chunks_more_and_keeps_unit_quaternions(
 
 # -- safety ------------------------------------------------------------------------------------
 def test_bad_chunks_are_named():
-    good = relative_chunk(0.001)
-    assert chunk_problem(good, LIMITS) is None
+    state = state_vector(hand=0.2)
+    good = relative_chunk(0.001, joints=0.2)
+    assert chunk_problem(good, state, LIMITS) is None
     bad = good.copy()
     bad[3, 2] = np.nan
-    assert "NaN" in chunk_problem(bad, LIMITS)
+    assert "NaN" in chunk_problem(bad, state, LIMITS)
     far = relative_chunk(0.025)                     # 1.23 m by the last step
-    assert "left EE offset" in chunk_problem(far, LIMITS)
+    assert "left EE offset" in chunk_problem(far, state, LIMITS)
     zero_quat = good.copy()
     zero_quat[:, 10:14] = 0.0
-    assert "right EE quaternion" in chunk_problem(zero_quat, LIMITS)
+    assert "right EE quaternion" in chunk_problem(zero_quat, state, LIMITS)
     padded = good.copy()
     padded[0, 40] = 1.0
-    assert "padding" in chunk_problem(padded, LIMITS)
-    assert "hand joint" in chunk_problem(relative_chunk(joints=4.0), LIMITS)
+    assert "padding" in chunk_problem(padded, state, LIMITS)
+    # hand targets are absolute: the bound is on how far they are from the current joints
+    assert chunk_problem(relative_chunk(joints=3.0), state_vector(hand=0.0), LIMITS) is None
+    assert "hand joint offset 3.30" in chunk_problem(relative_chunk(joints=-1.5),
+                                                     state_vector(hand=1.8), LIMITS)
 
 
 def test_the_chunk_bound_admits_what_the_step_limit_can_execute():
     # A demonstrated hand-over reach (0.52 m within one chunk) was refused at a 0.5 m bound:
     # every chunk the per-tick limit could play out in full is an action of this robot.
     assert LIMITS.max_chunk_offset_m >= LIMITS.max_ee_step_m * 49
-    assert chunk_problem(relative_chunk(LIMITS.max_ee_step_m), LIMITS) is None   # 0.98 m
+    assert chunk_problem(relative_chunk(LIMITS.max_ee_step_m), state_vector(),
+                         LIMITS) is None                                         # 0.98 m
 
 
 def test_step_limiter_bounds_every_tick():

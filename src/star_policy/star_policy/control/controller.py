@@ -104,7 +104,7 @@ class PolicyController:
     def deliver(self, relative: np.ndarray, snapshot: Snapshot, done_ns: int) -> str | None:
         """Accept a chunk computed from ``snapshot`` (finished at ``done_ns``); returns why it
         was refused, or None."""
-        problem = chunk_problem(relative, self.limits)
+        problem = chunk_problem(relative, snapshot.state, self.limits)
         with self._lock:
             if snapshot.generation != self.cache.generation or not self.enabled:
                 self.counts["discarded_after_reset"] += 1

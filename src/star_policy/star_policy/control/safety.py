@@ -1,8 +1,8 @@
 """Safety between the model and the robot: refuse bad chunks, limit every tick's motion.
 
-* :func:`chunk_problem` rejects a relative chunk holding NaN/inf, non-zero padding, a
-  (near) zero quaternion, or offsets from the current state beyond the configured bounds
-  (the model is then not producing actions of this robot: refuse and hold).
+* :func:`chunk_problem` rejects a chunk (the model's form) holding NaN/inf, non-zero padding,
+  a (near) zero quaternion, or targets farther from the current state than the configured
+  bounds (the model is then not producing actions of this robot: refuse and hold).
 * :class:`StepLimiter` moves each command at most ``max_ee_step_m`` / ``max_ee_step_rad`` (EE,
   per arm) and ``max_joint_step_rad`` (each hand joint) away from the previous command per
   tick, and keeps hand joints inside the hand's joint ranges (config/robot/hand.yaml, the
@@ -17,7 +17,7 @@ import numpy as np
 
 from star_msgs_py import rotations
 from star_msgs_py.contract import HAND_ACTUATED_JOINTS, SIDES, STATE_DIM
-from star_msgs_py.vectors import ACTIVE_DIM, EE_SLICES, HAND_SLICES
+from star_msgs_py.vectors import ACTIVE_DIM, EE_SLICES, HAND_SLICES, to_absolute
 
 
 @dataclass(frozen=True)
@@ -30,8 +30,10 @@ class SafetyLimits:
     max_chunk_joint_offset_rad: float = 3.2
 
 
-def chunk_problem(relative: np.ndarray, limits: SafetyLimits) -> str | None:
-    """Why a relative chunk (H, 64) must not be executed, or None if it may."""
+def chunk_problem(relative: np.ndarray, state: np.ndarray, limits: SafetyLimits) -> str | None:
+    """Why a chunk (H, 64) in the model's form (``vectors.to_relative`` of ``state`` (64,))
+    must not be executed, or None if it may. Bounds are on the commands it makes, measured from
+    the current state, whatever the form."""
     r = np.asarray(relative, dtype=np.float64)
     if r.ndim != 2 or r.shape[1] != 64:
         return f"chunk has shape {r.shape}, expected (H, 64)"
@@ -40,13 +42,14 @@ def chunk_problem(relative: np.ndarray, limits: SafetyLimits) -> str | None:
     if np.any(r[:, ACTIVE_DIM:] != 0.0):
         return "chunk has non-zero padding dims"
     for side in SIDES:
-        ee = r[:, EE_SLICES[side]]
-        reach = float(np.linalg.norm(ee[:, :3], axis=1).max())
+        if float(np.linalg.norm(r[:, EE_SLICES[side]][:, 3:], axis=1).min()) < 0.5:
+            return f"{side} EE quaternion far from unit norm"
+    offset = to_absolute(r, state).astype(np.float64) - np.asarray(state, dtype=np.float64)
+    for side in SIDES:
+        reach = float(np.linalg.norm(offset[:, EE_SLICES[side]][:, :3], axis=1).max())
         if reach > limits.max_chunk_offset_m:
             return f"{side} EE offset {reach:.2f} m beyond {limits.max_chunk_offset_m} m"
-        if float(np.linalg.norm(ee[:, 3:], axis=1).min()) < 0.5:
-            return f"{side} EE quaternion far from unit norm"
-        joints = float(np.abs(r[:, HAND_SLICES[side]]).max())
+        joints = float(np.abs(offset[:, HAND_SLICES[side]]).max())
         if joints > limits.max_chunk_joint_offset_rad:
             return f"{side} hand joint offset {joints:.2f} rad beyond {limits.max_chunk_joint_offset_rad}"
     return None

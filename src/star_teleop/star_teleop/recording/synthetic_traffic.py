@@ -65,7 +65,7 @@ class SyntheticRobot:
 
     @staticmethod
     def hand(side: str, t_ns: int, *, commanded: bool) -> np.ndarray:
-        t = seconds(t_ns)
+        t = seconds(t_ns) % 10.0           # joints stay within a hand's ranges whatever the hour
         return 0.1 * np.arange(1, 11) + 0.01 * t + (0.5 if commanded else 0.0) + \
             (0.0 if side == "left" else 1.0)
 
