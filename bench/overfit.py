@@ -21,7 +21,7 @@ Steps, each through the stack's own commands (subprocesses):
 5. ``star-eval --checkpoint RUN/checkpoints/last --task T --seed S --episodes 1`` (lockstep),
    once per noise seed (``--trials``), for 1.5x the longest demonstration or until success,
    each trial recorded (``--mcap``).
-6. The trials against the demonstrations (``bench/trajectories.py``): when each hand first
+6. The trials against the demonstrations (``bench/_trajectories.py``): when each hand first
    touched and lifted, and a chart of EE height, hand closure and touch over time.
 
     python bench/overfit.py [--task earbud_flipping] [--seed 0] [--variations 4]
@@ -93,7 +93,7 @@ def offline_errors(checkpoint: Path, dataset: Path, every: int) -> dict:
 
 def compare_trajectories(out: Path, dataset: Path) -> None:
     """The trials' episodes against the demonstrations: events table and chart."""
-    from trajectories import chart, event_rows, export_trials, read_trace
+    from _trajectories import chart, event_rows, export_trials, read_trace
 
     from star_teleop.dataset.reader import episode_paths
 
