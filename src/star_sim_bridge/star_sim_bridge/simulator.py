@@ -140,7 +140,8 @@ class Simulation:
         """Position targets for some of a hand's 10 actuated joints; out-of-range ones clamp."""
         index = self._hand_index[side]
         applied, unknown, clamped = [], [], []
-        offset = self._disturbance(side, "hand_offset")
+        t_s = self._disturbance_time(side)
+        offset = None if t_s is None else self.disturbances.hand_offset(side, t_s)
         for name, value in zip(names, np.asarray(positions, dtype=float)):
             if name not in index:
                 unknown.append(name)
@@ -158,22 +159,19 @@ class Simulation:
     def command_ee(self, side: str, pose: np.ndarray) -> IkResult:
         """Move one hand base toward ``pose`` (7,) in base_link: IK from the current state."""
         k = SIDES.index(side)
-        move = self._disturbance(side, "ee_target")
-        if move is not None:
-            pose = move(pose)
+        t_s = self._disturbance_time(side)
+        if t_s is not None:
+            pose = self.disturbances.ee_target(side, t_s, pose)
         result = self.ik[side].solve(self.pin_configuration(), pose, seed=self._arm_goal[7 * k:7 * k + 7])
         self._arm_goal[7 * k:7 * k + 7] = result.q_arm
         return result
 
-    def _disturbance(self, side: str, kind: str):
-        """With disturbances on and the side's hand touching nothing: its hand-joint offsets
-        (``hand_offset``) or a function moving an EE target (``ee_target``) now; else None."""
+    def _disturbance_time(self, side: str) -> float | None:
+        """Seconds into the episode if ``side``'s commands are to be disturbed now (disturbances
+        on, its hand touching nothing), else None."""
         if self.disturbances is None or self.true_taxel_forces(side).sum() > 0:
             return None
-        t_s = (self.time_ns - self._episode_start_ns) / 1e9
-        if kind == "hand_offset":
-            return self.disturbances.hand_offset(side, t_s)
-        return lambda pose: self.disturbances.ee_target(side, t_s, pose)
+        return (self.time_ns - self._episode_start_ns) / 1e9
 
     def command_base(self, twist: np.ndarray) -> bool:
         """Base velocity ``[vx, vy, vz, wx, wy, wz]`` in base_link (planar part used); True if
