@@ -112,3 +112,13 @@ def test_matrix_angle_is_the_quaternion_angle():
     np.testing.assert_allclose(rotations.matrix_angle(rotations.to_matrix(a), rotations.to_matrix(b)),
                                rotations.angle_between(a, b), atol=1e-7)
     assert rotations.matrix_angle(np.eye(3), np.eye(3)) == 0.0
+
+
+def test_rotation_vector_gives_its_axis_and_angle():
+    vectors = np.array([[0.0, 0.0, np.pi / 2], [0.3, -0.2, 0.1], [0.0, 0.0, 0.0], [1e-10, 0, 0]])
+    q = rotations.from_rotation_vector(vectors)
+    np.testing.assert_allclose(q[0], [0, 0, np.sin(np.pi / 4), np.cos(np.pi / 4)], atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(rotations.angle_between(q, [0, 0, 0, 1.0]),
+                               np.linalg.norm(vectors, axis=1), atol=1e-9)
+    np.testing.assert_allclose(q[2], [0, 0, 0, 1.0])

@@ -113,3 +113,14 @@ def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray | float) -> np.ndarray:
     wb = np.where(near, t, np.sin(t * theta) / np.where(near, 1.0, sin))
     q = wa * a + wb * b
     return canonical(q / np.linalg.norm(q, axis=-1, keepdims=True))
+
+
+def from_rotation_vector(rotvec: np.ndarray) -> np.ndarray:
+    """Unit quaternion(s) of rotation vector(s) (..., 3): axis times angle in radians."""
+    v = np.asarray(rotvec, dtype=np.float64)
+    angle = np.linalg.norm(v, axis=-1, keepdims=True)
+    half = 0.5 * angle
+    # sin(half) / angle -> 1/2 as the angle -> 0 (its Taylor series to second order there)
+    small = angle < 1e-8
+    scale = np.where(small, 0.5 - angle ** 2 / 48.0, np.sin(half) / np.where(small, 1.0, angle))
+    return np.concatenate([v * scale, np.cos(half)], axis=-1)

@@ -79,21 +79,13 @@ class Disturbances:
             return pose
         out = np.array(pose, dtype=float)
         out[:3] += weight * window.ee[:3]
-        out[3:] = rotations.multiply(_quaternion(weight * window.ee[3:]), out[3:])
+        out[3:] = rotations.multiply(rotations.from_rotation_vector(weight * window.ee[3:]), out[3:])
         return out
 
     def hand_offset(self, side: str, t_s: float) -> np.ndarray:
         """Offsets (rad) for the side's hand joints in contract order at ``t_s``."""
         weight, window = self._bump(side, t_s)
         return np.zeros(len(HAND_ACTUATED_JOINTS)) if window is None else weight * window.hand
-
-
-def _quaternion(rotvec: np.ndarray) -> np.ndarray:
-    """The unit quaternion (x, y, z, w) of a rotation vector."""
-    angle = float(np.linalg.norm(rotvec))
-    if angle < 1e-12:
-        return np.array([0.0, 0.0, 0.0, 1.0])
-    return np.concatenate([np.sin(angle / 2) * rotvec / angle, [np.cos(angle / 2)]])
 
 
 def _in_ball(rng: np.random.Generator, radius: float) -> np.ndarray:
