@@ -112,8 +112,8 @@ def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, see
         for n, (name, k) in enumerate((t, k) for t in tasks for k in range(episodes)):
             wall = time.monotonic()
             try:
-                entry = _record_episode(session, expert, recorder, clients, name, seed + k,
-                                        keep_failed, timeout_s)
+                entry = _record_episode(session, expert, recorder, clients, trigger, name,
+                                        seed + k, keep_failed, timeout_s)
             except (RuntimeError, TimeoutError) as exc:   # this episode is lost, not the run
                 _discard_quietly(clients["recorder/discard"], trigger, timeout_s)
                 entry = {"task": name, "seed": seed + k, "mcap": None, "kept": False,
@@ -141,10 +141,10 @@ def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, see
     return report
 
 
-def _record_episode(session: SimSession, expert, recorder, clients: dict, task: str, seed: int,
-                    keep_failed: bool, timeout_s: float) -> dict:
-    """Reset to ``task``/``seed``, record the expert's episode, keep or discard it; its entry."""
-    trigger = contract.service_class(SERVICES["recorder/start"].srv_type)
+def _record_episode(session: SimSession, expert, recorder, clients: dict, trigger, task: str,
+                    seed: int, keep_failed: bool, timeout_s: float) -> dict:
+    """Reset to ``task``/``seed``, record the expert's episode, keep or discard it; its entry.
+    ``clients``: the recorder's Trigger service clients (``trigger`` their type) by key."""
     recorder.set_parameters([Parameter("task", value=task)])
     start = session.reset(task, seed, timeout_s).episode_start_ns   # drops older plans
     wait_for(lambda: expert.playing == start or refused_at(expert, start),
