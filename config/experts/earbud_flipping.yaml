@@ -31,10 +31,12 @@ pinch_dz_m: 0.002
 table_clearance_m: 0.0005    # the pinch never lower than this above the fingertips' table contact
 lift_m: 0.015
 # Roll: the pinch moves along the table perpendicular to the axle, the earbud's lowest point kept
-# press_m into the table (ground truth). A light press: while the contacts slip about the axle,
-# any load along the pads slides the earbud up between them (toward the palm), using up the
-# fingertips' room (1 mm of press: 9 of 12 seeds; 0: 11 of 12).
-press_m: 0.0003
+# press_m into the table's rubber mat (ground truth; config/tasks/earbud_flipping.yaml: ~1 N at
+# 1.5 mm). Pressed this deep, a pinch height error of +-2 mm still rolls it (6 seeds each,
+# constant EE height bias added to the expert's commands: +2 mm 6/6, -2 mm 6/6 at 2 mm
+# of press; on the rigid table +1 mm was 2/6). Too deep, the load along the pads slides the
+# earbud up between them toward the palm, using up the fingertips' room.
+press_m: 0.0015
 roll_speed_m_s: 0.015
 roll_max_m: 0.07
 height_gain: 0.5             # per tick, of the way to the servoed pinch height
@@ -63,5 +65,5 @@ vary:                        # per-episode variation (config/experts/variation.y
   grip_n: 0.5
   roll_grip_n: 0.25
   lift_m: 0.005
-  press_m: 0.00015
+  press_m: 0.0005
   roll_speed_m_s: 0.004

@@ -5,7 +5,8 @@
 name: earbud_flipping
 instruction: flip the earbud over with the thumb and index finger
 # Table top: centre (x, y) in base_link, half extents, height of the top surface (m).
-table: {center: [0.62, 0.0], half_size: [0.28, 0.55], height: 0.72}
+table: {center: [0.62, 0.0], half_size: [0.28, 0.55], height: 0.72,
+        mat: {solref: [0.01, 1.0], solimp: [0.9, 0.95, 0.003, 0.5, 2]}}
 sequential: true
 
 objects:

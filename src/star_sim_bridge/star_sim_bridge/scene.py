@@ -49,10 +49,13 @@ def scene_mjcf(task: TaskSpec | None, timestep: float, solref=(0.004, 1.0),
 
 def _table(world: ET.Element, table: dict) -> None:
     (cx, cy), (hx, hy), height = table["center"], table["half_size"], float(table["height"])
+    mat = table.get("mat")
+    softness = {} if not mat else {"solref": _fmt(mat["solref"]), "solimp": _fmt(mat["solimp"]),
+                                   "solmix": "1000"}     # the mat's softness wins every contact
     ET.SubElement(world, "geom", name="table_top", type="box",
                   size=_fmt([hx, hy, TABLE_THICKNESS / 2]),
                   pos=_fmt([cx, cy, height - TABLE_THICKNESS / 2]), rgba="0.55 0.42 0.3 1",
-                  friction="0.8 0.005 0.0001", **OBJECT)
+                  friction="0.8 0.005 0.0001", **softness, **OBJECT)
     leg = (height - TABLE_THICKNESS) / 2
     for sx in (-1, 1):
         for sy in (-1, 1):
