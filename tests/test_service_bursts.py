@@ -19,14 +19,24 @@ from star_teleop.record_node import RecorderNode
 BURST = 20
 
 
-def burst(ros, key: str, count: int = BURST, timeout: float = 120.0) -> list[Trigger.Response]:
-    """``count`` clients of service ``key`` call it at the same moment; every answer, in order of
-    the clients (a missing answer fails the test with how many came)."""
+def burst(ros, server, key: str, count: int = BURST,
+          timeout: float = 120.0) -> list[Trigger.Response]:
+    """``count`` new clients of ``server``'s service ``key`` call it at the same moment; every
+    answer, in order of the clients (a missing answer fails the test with how many came).
+
+    The calls wait until the server, too, has discovered every client: ``wait_for_service`` only
+    says the client found the server, and a response rmw_fastrtps sends before the server has
+    matched the client's response reader (it waits 100 ms for that) is lost. Twenty clients
+    created at once on two loaded cores took longer than that, and 1-4 of 20 answers went
+    missing while the server had sent them all."""
     name = SERVICES[key].name
+    known = server.count_clients(name)
     clients = [ros.probe.create_client(Trigger, name) for _ in range(count)]
     try:
         for client in clients:
             assert client.wait_for_service(timeout_sec=30.0), name
+        ros.wait_until(lambda: server.count_clients(name) >= known + count, timeout=30.0,
+                       what=f"{server.get_name()} discovering {count} clients of {name}")
         futures = [client.call_async(Trigger.Request()) for client in clients]
         deadline = time.monotonic() + timeout
         while not all(f.done() for f in futures):
@@ -52,7 +62,7 @@ def test_twenty_simultaneous_resets_are_all_answered(ros):
         Parameter("render_height", value=24)]))
     try:
         assert sim.get_parameter(QUEUE_DEPTH_PARAMETER).value == SERVICE_QUEUE_DEPTH
-        answers = burst(ros, "sim/reset")
+        answers = burst(ros, sim, "sim/reset")
         assert all(a.success for a in answers), [a.message for a in answers if not a.success]
     finally:
         sim.runner.stop()
@@ -62,25 +72,21 @@ def test_twenty_simultaneous_resets_are_all_answered(ros):
 def test_recorder_answers_a_burst_of_starts_and_of_stops(ros, tmp_path):
     recorder = ros.add(RecorderNode(context=ros.context,
                                     parameter_overrides=recorder_parameters(tmp_path)))
-    starts = burst(ros, "recorder/start")
+    starts = burst(ros, recorder, "recorder/start")
     assert sum(a.success for a in starts) == 1                  # one episode starts...
     refused = [a.message for a in starts if not a.success]
     assert len(refused) == BURST - 1 and all("still being recorded" in m for m in refused)
-    stops = burst(ros, "recorder/stop")
+    stops = burst(ros, recorder, "recorder/stop")
     assert sum(a.success for a in stops) == 1                   # ...and stops once
     assert all("no episode is being recorded" in a.message for a in stops if not a.success)
     assert recorder.recorder.recording is None
 
 
-# Lost answers here (16-19 of 20, 2 fresh-clone runs of 5 on 2026-12-24; the recorder logged
-# every request) are not understood yet: suspected a response sent before the new client's
-# response reader matched. Rerun while that is found; the sibling burst tests never lost one.
-@pytest.mark.flaky(reruns=2)
 def test_the_queue_depth_is_a_parameter(ros, tmp_path):
     recorder = ros.add(RecorderNode(context=ros.context, parameter_overrides=recorder_parameters(
         tmp_path, **{QUEUE_DEPTH_PARAMETER: 30})))
     assert recorder.get_parameter(QUEUE_DEPTH_PARAMETER).value == 30
-    assert sum(a.success for a in burst(ros, "recorder/start")) == 1
+    assert sum(a.success for a in burst(ros, recorder, "recorder/start")) == 1
     with pytest.raises(ValueError, match="queue_depth must be >= 1"):
         RecorderNode(context=ros.context, parameter_overrides=recorder_parameters(
             tmp_path, **{QUEUE_DEPTH_PARAMETER: 0}))
