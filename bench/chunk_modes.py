@@ -38,22 +38,22 @@ def tiny_policy():
     from star_policy.model.vtla import VTLAModel
 
     rng = np.random.default_rng(0)
-    relative = np.zeros((2000, 64))
-    relative[:, :ACTIVE_DIM] = rng.normal(0.0, 0.05, (2000, ACTIVE_DIM))
+    targets = np.zeros((2000, 64))          # around the bench's state: the origin, unturned
+    targets[:, :ACTIVE_DIM] = rng.normal(0.0, 0.05, (2000, ACTIVE_DIM))
     for ee in EE_SLICES.values():
-        relative[:, ee.start:ee.start + 3] = rng.normal(0.0, 0.01, (2000, 3))
-        relative[:, ee.start + 3:ee.start + 6] = rng.normal(0.0, 1e-3, (2000, 3))
-        relative[:, ee.start + 6] = 1.0
+        targets[:, ee.start:ee.start + 3] = rng.normal(0.0, 0.01, (2000, 3))
+        targets[:, ee.start + 3:ee.start + 6] = rng.normal(0.0, 1e-3, (2000, 3))
+        targets[:, ee.start + 6] = 1.0
     state = np.zeros((2000, 64))
     state[:, :ACTIVE_DIM] = rng.uniform(-1.0, 1.0, (2000, ACTIVE_DIM))
-    stats = NormStats(VectorStats.from_data(state), VectorStats.from_data(relative), "mean_std")
+    stats = NormStats(VectorStats.from_data(state), VectorStats.from_data(targets), "mean_std")
     torch.manual_seed(0)
     model = VTLAModel(load_config("tiny", overrides={"max_token_len": 224}))
     return VTLAPolicy(model, BuiltinTokenizer(model.cfg.state_bins), stats)
 
 
 def run(policy, obs, mode: str, delay_s: float, ticks: int, replan: int) -> dict:
-    from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, to_absolute, to_relative
+    from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, as_targets
     from star_policy.control.chunking import ActionChunker
     from star_policy.model.policy import ChunkGuide
 
@@ -70,10 +70,10 @@ def run(policy, obs, mode: str, delay_s: float, ticks: int, replan: int) -> dict
         if pending is None and chunker.wants_chunk(now, delay_s * 1e9):
             guide = None
             if mode == "rtc" and (g := chunker.guide_for(int(now), now + delay_s * 1e9)):
-                guide = ChunkGuide(to_relative(g[0], state), g[1], g[2])
-            rel = policy.infer(obs.images, obs.tactile_images, state, obs.instruction,
-                               seed=k, rtc=guide)
-            pending = (to_absolute(rel, state), int(now), int(now + delay_s * 1e9))
+                guide = ChunkGuide(g[0], g[1], g[2])
+            chunk = policy.infer(obs.images, obs.tactile_images, state, obs.instruction,
+                                 seed=k, rtc=guide)
+            pending = (as_targets(chunk), int(now), int(now + delay_s * 1e9))
         command = chunker.command(now)
         if command is None:
             command = state.copy()

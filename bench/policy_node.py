@@ -4,13 +4,13 @@ the ``cpu`` preset, next to the bare ``VTLAPolicy.infer`` time measured in the s
 The policy node runs in its own process (``python -m star_policy.infer_node``, wall clock);
 this process publishes every observation topic at its contract rate (three native-resolution
 raw cameras, both tactile clouds, 100 Hz ``/joint_states``, both ``ee_pose``, the instruction)
-and listens to ``ee_command``. The left ``ee_pose`` carries its own publish time in x (seconds
-modulo 1000), and the checkpoint's action statistics allow only ~10 um of motion, so each
-command's x says which observation its chunk was computed from: latency = when the first
-command of a new chunk arrives - when that observation was published. It includes the DDS
-transport both ways, decoding, waiting for the replan point's newest observation, the model,
-and the wait for the next 30 Hz tick. Reference: ``VTLAPolicy.infer`` on the same inputs in
-this process (ratio = what the node adds). Step limits are lifted so they do not bend x.
+and listens to ``ee_command`` (the command rate). Latency is the node's own measurement (its
+stats lines, a median every 10 s): from the newest observation's header stamp (this process's
+wall clock when it published it) to when the node published the first command of the chunk
+computed from it. It includes the inbound DDS transport, decoding, waiting for the replan
+point's newest observation, the model, and the wait for the next 30 Hz tick. Reference:
+``VTLAPolicy.infer`` on the same inputs in this process (ratio = what the node adds). The
+checkpoint's action statistics keep its targets within ~10 um of the published state.
 
 Usage: ``python bench/policy_node.py [--seconds 20] [--image-scale 1.0] [--replan-steps 10]``
 """
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -34,11 +35,13 @@ from _common import median, percentile, print_table, time_call  # noqa: E402
 from star_msgs_py.runtime import claim_domain_id, force_localhost_discovery  # noqa: E402
 
 INSTRUCTION = "pick up the can and drop it in the trash can"
-_WRAP_S = 1000.0
+POSES = {"left": [0.5, 0.3, 0.9, 0, 0, 0, 1.0], "right": [0.4, -0.3, 0.9, 0, 0, 0, 1.0]}
+HAND = 0.2                                     # every published hand joint (rad)
 
 
 def bench_checkpoint(directory: Path) -> Path:
-    """The ``cpu`` preset (untrained, w/o VTP) with action statistics of ~10 um motions."""
+    """The ``cpu`` preset (untrained, w/o VTP) with action statistics of targets within ~10 um
+    of the published state."""
     from star_msgs_py.vectors import ACTIVE_DIM, EE_SLICES
     from star_policy.model.checkpoint import save_checkpoint
     from star_policy.model.config import load_config
@@ -47,21 +50,22 @@ def bench_checkpoint(directory: Path) -> Path:
     from star_policy.model.vtla import VTLAModel
 
     rng = np.random.default_rng(0)
-    relative = np.zeros((1000, 64))
-    relative[:, :ACTIVE_DIM] = rng.normal(0.0, 1e-5, (1000, ACTIVE_DIM))
-    for ee in EE_SLICES.values():
-        relative[:, ee.start + 6] = 1.0
+    published = np.zeros(64)
+    published[:ACTIVE_DIM] = HAND
+    for side, ee in EE_SLICES.items():
+        published[ee] = POSES[side]
+    targets = np.tile(published, (1000, 1))
+    targets[:, :ACTIVE_DIM] += rng.normal(0.0, 1e-5, (1000, ACTIVE_DIM))
     state = np.zeros((1000, 64))
     state[:, :ACTIVE_DIM] = rng.uniform(-1.0, 1.0, (1000, ACTIVE_DIM))
-    stats = NormStats(VectorStats.from_data(state), VectorStats.from_data(relative))
+    stats = NormStats(VectorStats.from_data(state), VectorStats.from_data(targets))
     torch.manual_seed(0)
     model = VTLAModel(load_config("cpu", ablation="wo_vtp"))
     return save_checkpoint(directory, model, stats, BuiltinTokenizer())
 
 
 class ObservationPublisher:
-    """Every observation stream at its contract rate from a thread; the left ee_pose's x is
-    its publish time (s modulo 1000)."""
+    """Every observation stream at its contract rate from a thread, stamped when published."""
 
     def __init__(self, node, image_scale: float):
         from star_msgs_py.contract import CAMERAS, SIDES, TOPICS, hand_joint_names, message_class
@@ -84,7 +88,7 @@ class ObservationPublisher:
         self.tactile = {s: (pub(f"{s}_hand/tactile"), encode_tactile(forces, positions))
                         for s in SIDES}
         names = [n for s in SIDES for n in hand_joint_names(s)]
-        self.joints = (pub("joint_states"), encode_joint_state(names, np.full(20, 0.2),
+        self.joints = (pub("joint_states"), encode_joint_state(names, np.full(20, HAND),
                                                                np.zeros(20)))
         self.poses = {s: pub(f"{s}_arm/ee_pose") for s in SIDES}
         self.instruction = pub("instruction")
@@ -117,9 +121,8 @@ class ObservationPublisher:
                     msg.header.stamp = stamp
                     publisher.publish(msg)
                 for side, publisher in self.poses.items():
-                    x = (now_ns / 1e9) % _WRAP_S if side == "left" else 0.4
-                    publisher.publish(encode_pose(np.array([x, 0.3, 0.9, 0, 0, 0, 1.0]),
-                                                  stamp_ns=now_ns, frame_id="base_link"))
+                    publisher.publish(encode_pose(np.array(POSES[side]), stamp_ns=now_ns,
+                                                  frame_id="base_link"))
             tick += 1
             delay = start + tick / 100.0 - time.monotonic()
             if delay > 0:
@@ -176,10 +179,10 @@ def main() -> int:
     context = rclpy.Context()
     rclpy.init(context=context)
     node = Node("star_bench_policy", context=context)
-    received: list[tuple[float, float]] = []          # (receive wall s, command x)
+    received: list[float] = []                        # receive wall s of each command
     spec = TOPICS["left_arm/ee_command"]
-    node.create_subscription(PoseStamped, spec.name, lambda m: received.append(
-        (time.time(), m.pose.position.x)), subscriber_qos(spec))
+    node.create_subscription(PoseStamped, spec.name, lambda m: received.append(time.time()),
+                             subscriber_qos(spec))
     spin = SpinThread([node], context=context).start()
     publisher = ObservationPublisher(node, args.image_scale).start()
     try:
@@ -200,23 +203,21 @@ def main() -> int:
         node.destroy_node()
         context.try_shutdown()
     after = bare_infer(checkpoint, args.repeats)
-    latencies = []
-    for (_, previous), (arrival, x) in zip(window, window[1:]):
-        if abs(x - previous) > 1e-3:                  # a new chunk: x moved to a newer observation
-            latencies.append(((arrival % _WRAP_S) - x) % _WRAP_S)
-    rate = (len(window) - 1) / (window[-1][0] - window[0][0])
+    rate = (len(window) - 1) / (window[-1] - window[0])
     stats = [line.split("]: ", 1)[1] for line in (work / "node.log").read_text().splitlines()
              if "]: stats: " in line]
+    latencies = [float(m.group(1)) for m in (re.search(r"first command (\d+) ms", s) for s in stats)
+                 if m] or [float("nan")]
     bare = before + after
-    node_ms, bare_ms = 1e3 * median(latencies), 1e3 * median(bare)
+    node_ms, bare_ms = median(latencies), 1e3 * median(bare)
     print(f"load average {os.getloadavg()[0]:.1f}, OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY')}, "
           f"torch threads {torch.get_num_threads()}, camera payload {publisher.frame_bytes * 30 / 1e6:.0f} MB/s")
     print_table("Policy node (cpu preset) vs bare VTLAPolicy.infer", ["measurement", "median ms", "p90 ms", "n"], [
         ["bare VTLAPolicy.infer, 224x224 inputs, this process (before / after the node)",
          f"{1e3 * median(before):.1f} / {1e3 * median(after):.1f}",
          f"{1e3 * percentile(before, 90):.1f} / {1e3 * percentile(after, 90):.1f}", len(bare)],
-        ["node: observation published -> first command of its chunk received", node_ms,
-         1e3 * percentile(latencies, 90), len(latencies)],
+        ["node: observation published -> first command of its chunk (node's 10 s medians)",
+         node_ms, percentile(latencies, 90), len(latencies)],
         ["ratio node / bare (medians)", f"{node_ms / bare_ms:.2f}x", "", ""],
         [f"node command rate (goal 30 Hz), replan every {args.replan_steps} steps",
          f"{rate:.1f} Hz", "", len(window)],

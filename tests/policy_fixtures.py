@@ -2,6 +2,7 @@
 tiny checkpoints whose actions are small (or NaN) by construction."""
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,9 @@ from star_policy.model.config import load_config
 from star_policy.model.normalization import NormStats, VectorStats
 from star_policy.model.tokenizer import BuiltinTokenizer
 from star_policy.model.vtla import VTLAModel
+from star_sim_bridge.config import SimConfig
+from star_sim_bridge.expert.rollout import measured_state
+from star_sim_bridge.simulator import Simulation
 from star_teleop.dataset.export import export_episode, write_dataset_index
 from star_teleop.dataset.settings import ExportSettings
 from star_teleop.recording.synthetic_traffic import SyntheticRobot
@@ -34,15 +38,22 @@ def synthetic_dataset(root: Path, episodes: int = 2, seconds: float = 2.0) -> Pa
     return dataset
 
 
+@functools.cache
+def home_state() -> np.ndarray:
+    """(64,) the simulated robot's state after a reset (every task starts there)."""
+    sim = Simulation(SimConfig.load(None, task="earbud_flipping", seed=0, realtime=False,
+                                    render={"width": 32, "height": 32}))
+    return measured_state(sim).astype(np.float64)
+
+
 def small_action_stats(position_m: float = 0.003, joint_rad: float = 0.01) -> NormStats:
-    """Norm stats under which any normalized action in [-1, 1] unnormalizes to a motion of at
-    most ``position_m`` / ``joint_rad`` and a near-identity relative rotation."""
-    center, half = np.zeros(STATE_DIM), np.zeros(STATE_DIM)
+    """Norm stats under which any normalized action in [-1, 1] unnormalizes to targets at most
+    ``position_m`` / ``joint_rad`` and a small rotation away from :func:`home_state`."""
+    center, half = home_state().copy(), np.zeros(STATE_DIM)
     half[:ACTIVE_DIM] = joint_rad
     for ee in EE_SLICES.values():
         half[ee.start:ee.start + 3] = position_m
-        half[ee.start + 3:ee.start + 6] = 1e-3
-        center[ee.start + 6], half[ee.start + 6] = 1.0, 1e-5
+        half[ee.start + 3:ee.stop] = 1e-3
     action = VectorStats(center, half, center - half, center + half)
     state = VectorStats(np.zeros(STATE_DIM), np.ones(STATE_DIM), -np.ones(STATE_DIM),
                         np.ones(STATE_DIM))

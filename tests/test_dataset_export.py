@@ -13,7 +13,6 @@ import pytest
 from synthetic_episodes import START_NS, full_episode_stamps, write_episode
 from star_msgs_py.contract import ACTION_HORIZON, SIDES, TOPICS
 from star_msgs_py.taxels import default_layout
-from star_msgs_py.vectors import to_relative
 from star_teleop.dataset import layout
 from star_msgs_py.episode_codec import EpisodeStatus, encode_episode_status
 from star_teleop.dataset.alignment import GapError, Stream, align, as_of, common_phase_ns, tick_times
@@ -236,7 +235,7 @@ def test_a_stream_under_an_unknown_name_fails_naming_it_until_given(tmp_path, ro
                        topics={HEAD: TOPICS[LEFT_WRIST].name})
 
 
-def test_norm_stats_cover_state_action_and_relative_chunks(exported):
+def test_norm_stats_cover_state_action_and_action_chunks(exported):
     root, _, result = exported
     stats = json.loads((root / "dataset" / layout.NORM_STATS_FILE).read_text())
     with h5py.File(result.path) as h5:
@@ -244,10 +243,9 @@ def test_norm_stats_cover_state_action_and_relative_chunks(exported):
     np.testing.assert_allclose(stats["state"]["mean"], state.mean(0), rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(stats["action"]["q99"], np.quantile(action, 0.99, axis=0),
                                rtol=1e-5, atol=1e-6)
-    relative = np.concatenate([to_relative(action[t:t + ACTION_HORIZON], state[t])
-                               for t in range(len(state))])
-    assert stats["relative_action"]["count"] == len(relative)
-    np.testing.assert_allclose(stats["relative_action"]["std"], relative.std(0), atol=1e-5)
+    chunks = np.concatenate([action[t:t + ACTION_HORIZON] for t in range(len(action))])
+    assert stats["action_chunk"]["count"] == len(chunks)
+    np.testing.assert_allclose(stats["action_chunk"]["std"], chunks.astype(np.float64).std(0), atol=1e-6)
     index = json.loads((root / "dataset" / layout.INDEX_FILE).read_text())
     assert index["frames"] == result.frames and index["episodes"][0]["file"] == \
         f"{layout.EPISODES_DIR}/synthetic.h5"

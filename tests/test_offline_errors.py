@@ -59,7 +59,7 @@ def test_recorded_chunks_score_zero_and_holding_scores_the_motion(tmp_path):
 
     def recorded(index):
         _, t = dataset.locate(index)
-        return chunk_targets(episode.state, episode.action, episode.forces, t)[0]
+        return chunk_targets(episode.action, episode.forces, t)[0]
 
     frames = range(0, len(dataset), 7)
     out = offline_chunk_errors(recorded, dataset, frames, steps=(10, None))

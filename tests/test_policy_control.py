@@ -24,12 +24,11 @@ def state_vector(x=0.5, hand=0.0):
     return pack(RobotVector(pose(x), pose(x, -0.3), np.full(10, hand), np.full(10, hand)))
 
 
-def relative_chunk(dx_per_step=0.0, horizon=50, joints=0.0):
-    """A chunk in the model's form: the left EE moves dx per step along x, hand targets ``joints``."""
-    chunk = np.zeros((horizon, 64), np.float32)
-    for ee in EE_SLICES.values():
-        chunk[:, ee.start + 6] = 1.0
-    chunk[:, 0] = dx_per_step * np.arange(horizon)
+def target_chunk(dx_per_step=0.0, horizon=50, joints=0.0):
+    """A chunk of targets from :func:`state_vector`: the left EE moves dx per step along x, the
+    hands go to ``joints``."""
+    chunk = np.repeat(state_vector()[None], horizon, 0)
+    chunk[:, 0] += dx_per_step * np.arange(horizon)
     for hand in HAND_SLICES.values():
         chunk[:, hand] = joints
     return chunk
@@ -131,12 +130,12 @@ def test_temporal_ensemble_weights_older_chunks_more_and_keeps_unit_quaternions(
 # -- safety ------------------------------------------------------------------------------------
 def test_bad_chunks_are_named():
     state = state_vector(hand=0.2)
-    good = relative_chunk(0.001, joints=0.2)
+    good = target_chunk(0.001, joints=0.2)
     assert chunk_problem(good, state, LIMITS) is None
     bad = good.copy()
     bad[3, 2] = np.nan
     assert "NaN" in chunk_problem(bad, state, LIMITS)
-    far = relative_chunk(0.025)                     # 1.23 m by the last step
+    far = target_chunk(0.025)                     # 1.23 m by the last step
     assert "left EE offset" in chunk_problem(far, state, LIMITS)
     zero_quat = good.copy()
     zero_quat[:, 10:14] = 0.0
@@ -145,8 +144,8 @@ def test_bad_chunks_are_named():
     padded[0, 40] = 1.0
     assert "padding" in chunk_problem(padded, state, LIMITS)
     # hand targets are absolute: the bound is on how far they are from the current joints
-    assert chunk_problem(relative_chunk(joints=3.0), state_vector(hand=0.0), LIMITS) is None
-    assert "hand joint offset 3.30" in chunk_problem(relative_chunk(joints=-1.5),
+    assert chunk_problem(target_chunk(joints=3.0), state_vector(hand=0.0), LIMITS) is None
+    assert "hand joint offset 3.30" in chunk_problem(target_chunk(joints=-1.5),
                                                      state_vector(hand=1.8), LIMITS)
 
 
@@ -154,7 +153,7 @@ def test_the_chunk_bound_admits_what_the_step_limit_can_execute():
     # A demonstrated hand-over reach (0.52 m within one chunk) was refused at a 0.5 m bound:
     # every chunk the per-tick limit could play out in full is an action of this robot.
     assert LIMITS.max_chunk_offset_m >= LIMITS.max_ee_step_m * 49
-    assert chunk_problem(relative_chunk(LIMITS.max_ee_step_m), state_vector(),
+    assert chunk_problem(target_chunk(LIMITS.max_ee_step_m), state_vector(),
                          LIMITS) is None                                         # 0.98 m
 
 
@@ -191,7 +190,7 @@ def test_first_command_starts_from_the_measured_state_then_follows_the_chunk():
     assert ctl.tick(10 * MS).command is None and ctl.tick(10 * MS).hold   # no chunk yet
     snap = ctl.request(10 * MS)
     assert isinstance(snap, Snapshot)
-    assert ctl.deliver(relative_chunk() + _offset(0.02), snap, 30 * MS) is None   # a 2 cm jump
+    assert ctl.deliver(target_chunk() + _offset(0.02), snap, 30 * MS) is None   # a 2 cm jump
     tick = ctl.tick(40 * MS)
     assert tick.hold is None and tick.limited
     assert tick.command[0] == pytest.approx(0.505, abs=1e-6)    # 0.5 + one limited step
@@ -207,7 +206,7 @@ def _offset(dx):
 def test_stale_observation_holds_the_last_command():
     ctl = controller(max_age_s=0.1)
     fill(ctl.cache, 0)
-    ctl.deliver(relative_chunk(0.001), ctl.request(0), 20 * MS)
+    ctl.deliver(target_chunk(0.001), ctl.request(0), 20 * MS)
     sent = ctl.tick(33 * MS).command
     held = ctl.tick(150 * MS)                                   # every stream is 150 ms old
     assert held.hold.startswith("stale or missing observation")
@@ -219,11 +218,11 @@ def test_stale_observation_holds_the_last_command():
 def test_nan_chunk_is_refused_and_the_last_command_holds():
     ctl = controller()
     fill(ctl.cache, 0)
-    ctl.deliver(relative_chunk(0.001), ctl.request(0), 10 * MS)
+    ctl.deliver(target_chunk(0.001), ctl.request(0), 10 * MS)
     sent = ctl.tick(20 * MS).command
     fill(ctl.cache, 330 * MS)
     snap = ctl.request(340 * MS)                                # replan point reached
-    bad = relative_chunk(0.001)
+    bad = target_chunk(0.001)
     bad[:, 20] = np.nan
     assert "NaN" in ctl.deliver(bad, snap, 350 * MS)
     assert ctl.counts["refused_chunks"] == 1
@@ -239,7 +238,7 @@ def test_reset_discards_a_chunk_computed_before_it():
     fill(ctl.cache, 0)
     snap = ctl.request(0)
     ctl.reset(5 * MS)
-    assert "reset" in ctl.deliver(relative_chunk(), snap, 10 * MS)
+    assert "reset" in ctl.deliver(target_chunk(), snap, 10 * MS)
     assert ctl.tick(20 * MS).command is None
     ctl.reset(30 * MS, enabled=False)
     fill(ctl.cache, 40 * MS)

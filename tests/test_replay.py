@@ -12,7 +12,7 @@ from synthetic_episodes import START_NS, full_episode_stamps, write_episode
 from star_msgs_py import rotations
 from star_msgs_py.contract import ACTION_HORIZON, CAMERAS
 from star_msgs_py.episode_codec import EpisodeStatus, encode_episode_status
-from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, to_absolute, to_relative
+from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, as_targets
 from star_policy.control.chunking import ActionChunker
 from star_policy.control.controller import PolicyController
 from star_policy.control.observations import ObservationCache, Snapshot, stream_keys
@@ -96,19 +96,18 @@ def test_an_observation_finds_exactly_the_frame_built_from_it(dataset):
 
 
 def test_replayed_chunks_give_back_the_recorded_actions(dataset):
-    """export -> relative to the observation's state -> normalize -> unnormalize -> absolute."""
+    """export -> normalize -> unnormalize -> targets, whatever state the robot shows."""
     path, ticks, action, state, camera = dataset
     replay = ReplayPolicy(path)
     later = 40 * NS                                        # the replay's episode starts later
     replay.start_episode(TASK, SEED, EPISODE_START + later)
     stats = dataset_norm_stats(path)
     for k in (0, 1, 17, len(ticks) - 30, len(ticks) - 1):
-        observed = other_state(state[k])
-        chunk = replay.chunk(int(camera[k]) + later, observed)
+        chunk = replay.chunk(int(camera[k]) + later)
         assert chunk.shape == (ACTION_HORIZON, 64) and not chunk[:, 34:].any()
-        same_actions(to_absolute(chunk, observed), padded(action, k))
+        same_actions(as_targets(chunk), padded(action, k))
         # the chunk is the normalized training target, unnormalized
-        target = stats.action.normalize(to_relative(padded(action, k), observed), stats.mode)
+        target = stats.action.normalize(padded(action, k), stats.mode)
         np.testing.assert_allclose(chunk, stats.action.unnormalize(target, stats.mode), atol=1e-6)
     assert replay.served[(TASK, SEED)] == 5
 
@@ -136,7 +135,7 @@ def test_the_controller_executes_the_replayed_chunk_at_the_recorded_times(datase
     snapshot = controller.request(image + 25_000_000)
     assert isinstance(snapshot, Snapshot) and snapshot.observed_ns == image
     np.testing.assert_allclose(snapshot.state, observed, atol=1e-6)
-    assert controller.deliver(replay.chunk(snapshot.observed_ns, snapshot.state), snapshot,
+    assert controller.deliver(replay.chunk(snapshot.observed_ns), snapshot,
                               image + 4 * int(PERIOD)) is None
     for step in range(4, 30):
         tick = controller.tick(image + round(step * PERIOD) + 1_000_000)   # the timer's phase
@@ -148,10 +147,10 @@ def test_replay_refuses_clearly_without_an_episode_or_its_seed(dataset, tmp_path
     path, ticks, _, state, _ = dataset
     replay = ReplayPolicy(path)
     with pytest.raises(ReplayError, match="no episode status"):
-        replay.chunk(int(ticks[0]), state[0])
+        replay.chunk(int(ticks[0]))
     replay.start_episode(TASK, SEED + 1, EPISODE_START)
     with pytest.raises(ReplayError, match=f"no episode of {TASK} seed {SEED + 1}"):
-        replay.chunk(int(ticks[0]), state[0])
+        replay.chunk(int(ticks[0]))
     (tmp_path / "episodes").mkdir()
     (tmp_path / "norm_stats.json").write_text((path / "norm_stats.json").read_text())
     with pytest.raises(ReplayError, match="no sim episodes"):

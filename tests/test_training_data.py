@@ -1,11 +1,10 @@
-"""Training samples from an exported dataset: chunk boundaries, padding masks, relative actions,
+"""Training samples from an exported dataset: chunk boundaries, padding masks, action targets,
 future tactile targets, the model's preprocessing, and resumable batch order."""
 import numpy as np
 import pytest
 import torch
 
 from policy_fixtures import TINY_OVERRIDES, synthetic_dataset
-from star_msgs_py.vectors import to_relative
 from star_policy.model.config import load_config
 from star_policy.model.tokenizer import BuiltinTokenizer
 from star_policy.training.data import (ChunkDataset, StepBatchSampler, chunk_targets, collate,
@@ -39,11 +38,11 @@ def _episode_arrays(frames=12):
     return state, action, forces
 
 
-def test_chunk_in_the_middle_is_relative_to_the_current_state_and_all_valid():
+def test_chunk_in_the_middle_is_the_recorded_targets_and_all_valid():
     state, action, forces = _episode_arrays(frames=80)
-    rel, valid, future = chunk_targets(state, action, forces, 5, horizon=50)
-    assert rel.shape == (50, 64) and valid.all()
-    np.testing.assert_allclose(rel, to_relative(action[5:55], state[5]), atol=1e-6)
+    chunk, valid, future = chunk_targets(action, forces, 5, horizon=50)
+    assert chunk.shape == (50, 64) and valid.all()
+    np.testing.assert_array_equal(chunk, action[5:55])
     assert future.shape == (2, 50, 268)
     np.testing.assert_array_equal(future[:, 0], forces[6])       # step 1 = the next frame
     np.testing.assert_array_equal(future[:, 49], forces[55])
@@ -52,17 +51,16 @@ def test_chunk_in_the_middle_is_relative_to_the_current_state_and_all_valid():
 def test_chunk_past_the_end_repeats_the_last_action_and_masks_it():
     state, action, forces = _episode_arrays(frames=12)
     t = 8
-    rel, valid, future = chunk_targets(state, action, forces, t, horizon=50)
+    chunk, valid, future = chunk_targets(action, forces, t, horizon=50)
     np.testing.assert_array_equal(valid, np.arange(50) < 4)         # frames 8..11 exist
-    np.testing.assert_allclose(rel[:4], to_relative(action[8:12], state[t]), atol=1e-6)
-    np.testing.assert_allclose(rel[4:], np.repeat(to_relative(action[11:12], state[t]), 46, 0),
-                               atol=1e-6)
+    np.testing.assert_array_equal(chunk[:4], action[8:12])
+    np.testing.assert_array_equal(chunk[4:], np.repeat(action[11:12], 46, 0))
     np.testing.assert_array_equal(future[:, 2], forces[11])         # t+3 = 11 is the last frame
     np.testing.assert_array_equal(future[:, 3:], np.repeat(forces[11][:, None], 47, 1))
-    rel, valid, _ = chunk_targets(state, action, forces, 11, horizon=50)
+    _, valid, _ = chunk_targets(action, forces, 11, horizon=50)
     assert valid.sum() == 1                                          # the last frame: itself only
     with pytest.raises(IndexError):
-        chunk_targets(state, action, forces, 12)
+        chunk_targets(action, forces, 12)
 
 
 def test_dataset_samples_every_frame_with_model_inputs_and_normalized_targets(dataset, dataset_dir):
@@ -79,32 +77,32 @@ def test_dataset_samples_every_frame_with_model_inputs_and_normalized_targets(da
     assert last.action_valid.sum() == 1 and last.future_forces.shape == (1, 2, 50, 268)
     state, action = read_state_action(paths[1])
     stats = dataset.norm_stats
-    expect = stats.action.normalize(to_relative(action[-1:].repeat(50, 0), state[-1]), stats.mode)
+    expect = stats.action.normalize(action[-1:].repeat(50, 0), stats.mode)
     np.testing.assert_allclose(last.actions[0].numpy(), expect, atol=1e-5)
     batch = collate([dataset[0], dataset[5], last])
     batch.observation.to("cpu")
     assert batch.actions.shape == (3, 50, 64) and batch.observation.tokens.shape == (3, 224)
 
 
-def test_norm_stats_are_the_datasets_state_and_relative_action(dataset_dir):
+def test_norm_stats_are_the_datasets_state_and_action_chunks(dataset_dir):
     stats = dataset_norm_stats(dataset_dir)
     doc = load_norm_stats(dataset_dir / "norm_stats.json")
-    np.testing.assert_allclose(stats.action.q99, doc["relative_action"]["q99"], rtol=1e-6)
+    np.testing.assert_allclose(stats.action.q99, doc["action_chunk"]["q99"], rtol=1e-6)
     np.testing.assert_allclose(stats.state.q01, doc["state"]["q01"], rtol=1e-6)
     assert stats.mode == "quantile"
     with pytest.raises(FileNotFoundError, match="star-export"):
         dataset_norm_stats(dataset_dir / "episodes")
 
 
-def test_statistics_from_before_absolute_hand_targets_are_refused(dataset_dir, tmp_path):
+def test_statistics_from_before_absolute_targets_are_refused(dataset_dir, tmp_path):
     import json
     import shutil
 
     old = tmp_path / "old"
     shutil.copytree(dataset_dir, old)
     doc = json.loads((old / "norm_stats.json").read_text())
-    (old / "norm_stats.json").write_text(json.dumps({**doc, "version": 1}))
-    with pytest.raises(ValueError, match=r"version 1: .* export the dataset again"):
+    (old / "norm_stats.json").write_text(json.dumps({**doc, "version": 2}))
+    with pytest.raises(ValueError, match=r"version 2: .* export the dataset again"):
         dataset_norm_stats(old)
 
 
@@ -116,9 +114,9 @@ def test_per_step_action_stats_normalize_each_chunk_step_by_its_own_spread(datas
     assert stats.action.q01.shape == (50, 64)
     rows = {k: [] for k in range(50)}
     for path in episode_paths(dataset_dir):
-        state, action = read_state_action(path)
-        for t in range(len(state)):
-            chunk = to_relative(action[t:t + 50], state[t])
+        _, action = read_state_action(path)
+        for t in range(len(action)):
+            chunk = action[t:t + 50]
             for k in range(len(chunk)):
                 rows[k].append(chunk[k])
     for k in (0, 9, 49):
@@ -128,12 +126,12 @@ def test_per_step_action_stats_normalize_each_chunk_step_by_its_own_spread(datas
     per_step = ChunkDataset(dataset_dir, cfg, BuiltinTokenizer(), stats)
     e, t = per_step.locate(3)
     episode = per_step.episodes[e]
-    relative, _, _ = chunk_targets(episode.state, episode.action, episode.forces, t, 50)
+    chunk, _, _ = chunk_targets(episode.action, episode.forces, t, 50)
     np.testing.assert_allclose(per_step[3].actions[0].numpy(),
-                               stats.action.normalize(relative, "quantile"), rtol=1e-5, atol=1e-6)
+                               stats.action.normalize(chunk, "quantile"), rtol=1e-5, atol=1e-6)
     centre, half = (stats.action.q01[7] + stats.action.q99[7]) / 2, (stats.action.q99[7] - stats.action.q01[7]) / 2
     np.testing.assert_allclose(per_step[3].actions[0, 7].numpy(),
-                               (relative[7] - centre) / np.maximum(half, 1e-6), rtol=1e-4, atol=1e-5)
+                               (chunk[7] - centre) / np.maximum(half, 1e-6), rtol=1e-4, atol=1e-5)
 
 
 def test_batch_order_is_seeded_per_step_and_each_epoch_is_a_permutation():

@@ -82,7 +82,7 @@ def test_init_from_starts_stage_two_with_fresh_optimizer_and_schedule(dataset_di
     task = tmp_path / "task"                      # the post-training data: other statistics
     shutil.copytree(dataset_dir, task)
     stats = json.loads((task / "norm_stats.json").read_text())
-    stats["relative_action"]["q99"] = [v + 0.5 for v in stats["relative_action"]["q99"]]
+    stats["action_chunk"]["q99"] = [v + 0.5 for v in stats["action_chunk"]["q99"]]
     (task / "norm_stats.json").write_text(json.dumps(stats))
 
     post = Trainer(recipe(steps=2), task, tmp_path / "stage2", init_from=stage1, **quiet)

@@ -1,11 +1,11 @@
-"""64-dim state/action layout and the relative-to-current-state transform."""
+"""64-dim state/action layout and the targets the model predicts in it."""
 import numpy as np
 import pytest
 
 from star_msgs_py import rotations
 from star_msgs_py.errors import NonFiniteError, ShapeError
-from star_msgs_py.vectors import (ACTIVE_DIM, EE_SLICES, HAND_SLICES, RobotVector, dim_names, pack,
-                                  to_absolute, to_relative, unpack)
+from star_msgs_py.vectors import (ACTIVE_DIM, EE_SLICES, HAND_SLICES, RobotVector, as_targets,
+                                  dim_names, pack, unpack)
 
 RNG = np.random.default_rng(2)
 
@@ -57,53 +57,29 @@ def test_pack_and_unpack_reject_bad_input():
         unpack(np.zeros(63))
 
 
-def test_relative_of_current_state_is_identity_and_hand_targets_stay_absolute():
-    s = random_vector()
-    rel = to_relative(s, s)
-    for side in ("left", "right"):
-        ee = EE_SLICES[side]
-        np.testing.assert_allclose(rel[ee], [0, 0, 0, 0, 0, 0, 1], atol=1e-6)
-        np.testing.assert_allclose(rel[HAND_SLICES[side]], s[HAND_SLICES[side]], atol=1e-6)
-    target = random_vector()             # where a hand is sent does not depend on where it is
-    np.testing.assert_array_equal(to_relative(target, s)[HAND_SLICES["left"]],
-                                  to_relative(target, random_vector())[HAND_SLICES["left"]])
-
-
-def test_relative_round_trip_over_a_chunk():
-    s = random_vector()
+def test_targets_are_the_vectors_with_unit_quaternions_w_positive():
     chunk = random_vector((50,))
-    rel = to_relative(chunk, s)
-    assert rel.shape == (50, 64) and not rel[:, 34:].any()
-    back = to_absolute(rel, s)
-    for side in ("left", "right"):
-        ee = EE_SLICES[side]
-        np.testing.assert_allclose(back[:, ee][:, :3], chunk[:, ee][:, :3], atol=1e-6)
-        q_back, q_chunk = back[:, ee][:, 3:], chunk[:, ee][:, 3:]
-        sign = np.sign(np.sum(q_back * q_chunk, axis=-1, keepdims=True))  # q and -q are equal
-        np.testing.assert_allclose(q_back * sign, q_chunk, atol=1e-6)
-        np.testing.assert_allclose(back[:, HAND_SLICES[side]], chunk[:, HAND_SLICES[side]],
-                                   atol=1e-6)
+    raw = chunk.copy()
+    raw[:, 3:7] *= -2.5                    # a model's raw output: any length, either sign
+    targets = as_targets(raw)
+    assert targets.shape == (50, 64) and targets.dtype == np.float32 and not targets[:, 34:].any()
+    np.testing.assert_allclose(targets, chunk, atol=1e-6)
+    assert (targets[:, [6, 13]] >= 0).all()
 
 
-def test_relative_rotation_is_in_the_current_ee_frame():
-    s = random_vector()
-    q_s = s[EE_SLICES["left"]][3:]
-    # A target rotated by 90 deg about the current EE's own z axis.
-    q_z = np.array([0, 0, np.sin(np.pi / 4), np.cos(np.pi / 4)])
-    target = s.copy()
-    target[3:7] = rotations.multiply(q_s, q_z)
-    rel = to_relative(target, s)
-    np.testing.assert_allclose(rel[3:7], q_z, atol=1e-6)
-
-
-def test_relative_rejects_nan_and_bad_state():
-    s = random_vector()
-    bad = s.copy()
+def test_targets_reject_nan_padding_and_zero_quaternions():
+    bad = random_vector()
     bad[20] = np.inf
     with pytest.raises(NonFiniteError):
-        to_relative(bad, s)
-    with pytest.raises(ShapeError, match=r"\(64,\)"):
-        to_relative(s, random_vector((2,)))
+        as_targets(bad)
+    bad = random_vector()
+    bad[40] = 1.0
+    with pytest.raises(ShapeError, match="padding"):
+        as_targets(bad)
+    bad = random_vector()
+    bad[EE_SLICES["right"]][3:] = 0.0
+    with pytest.raises(ShapeError, match="right EE quaternion"):
+        as_targets(bad)
 
 
 def test_matrix_angle_is_the_quaternion_angle():

@@ -4,13 +4,15 @@ Layout (34 active dims, then 30 zeros)::
 
     [ left EE xyz + quat xyzw (7) | right EE (7) | left hand (10) | right hand (10) | 0 x 30 ]
 
-Model form, w.r.t. the current state ``s`` (the action chunks the policy predicts):
-
-* EE position: ``p_rel = p - p_s`` (metres, in the robot base frame);
-* EE orientation: ``q_rel = conj(q_s) * q`` (rotation in the current EE frame), sign with w >= 0;
-* hand joints: absolute targets ``j`` (see :func:`to_relative` for why); padding stays zero.
-
-``to_absolute`` inverts it exactly: ``q = q_s * q_rel``.
+The policy predicts action chunks in this layout as absolute targets: EE poses in the robot
+base frame, hand joint positions (:func:`as_targets`). Not relative to the current state, as the
+paper's actions are, because the robot's servos are blocked by what it touches: a blocked arm or
+finger lags its command by the push (a hand's command leads the measured joint by 0.04 rad in a
+5 N pinch), so a target relative to the measured state encodes that lag, and a policy that re-adds
+it at every chunk pushes further each time. Trained on earbud demonstrations with relative
+targets, the pinch crept to 1.4 rad (demonstrations: at most 0.32) and the pads pressed the
+table at 25-50 N (demonstrations: 2-5 N); with absolute targets both stayed in range
+(docs/results.md).
 """
 from __future__ import annotations
 
@@ -90,49 +92,13 @@ def check_vector(vector: np.ndarray, *, what: str = "state/action vector") -> np
     return v
 
 
-def to_relative(vectors: np.ndarray, state: np.ndarray) -> np.ndarray:
-    """Express absolute state/action vector(s) (..., 64) as the model predicts them from the
-    current state (64,): EE poses relative to the current ones, hand joints absolute.
-
-    Why hand joints absolute (as openpi's grippers): a hand's joints are position servos that
-    an object blocks. Under contact the command leads the measured joint by the squeeze
-    (0.04 rad for a 5 N pinch), so a target relative to the measured joint encodes force, and a
-    policy that reproduces it where nothing blocks the finger closes it a little more at every
-    chunk: trained on 4 earbud demonstrations, the pinch crept to 1.4 rad in steps, where the
-    demonstrations never pass 0.32. An absolute target is where the finger is sent, blocked or
-    not."""
+def as_targets(vectors: np.ndarray) -> np.ndarray:
+    """Vector(s) (..., 64) as the targets the robot is sent: finite, padding zero, each EE
+    quaternion unit length with w >= 0. The model predicts this form directly, absolute targets in
+    the robot base frame (module docstring); its raw quaternions need the normalization."""
     v = check_vector(vectors).astype(np.float64)
-    s = check_vector(state, what="current state").astype(np.float64)
-    if s.shape != (STATE_DIM,):
-        raise ShapeError(f"current state must have shape ({STATE_DIM},), got {s.shape}")
-    out = np.zeros_like(v)
     for side in SIDES:
-        ee = EE_SLICES[side]
-        p, q = v[..., ee][..., :3], v[..., ee][..., 3:]
-        ps, qs = s[ee][:3], s[ee][3:]
-        qs = rotations.normalize(qs, what=f"current {side} EE quaternion")
-        q = rotations.normalize(q, what=f"{side} EE quaternion")
-        out[..., ee.start:ee.start + 3] = p - ps
-        out[..., ee.start + 3:ee.stop] = rotations.canonical(
-            rotations.multiply(rotations.conjugate(qs), q))
-        hand = HAND_SLICES[side]
-        out[..., hand] = v[..., hand]
-    return out.astype(np.float32)
-
-
-def to_absolute(relative: np.ndarray, state: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`to_relative`: absolute vector(s) (..., 64) from relative ones."""
-    r = check_vector(relative, what="relative vector").astype(np.float64)
-    s = check_vector(state, what="current state").astype(np.float64)
-    if s.shape != (STATE_DIM,):
-        raise ShapeError(f"current state must have shape ({STATE_DIM},), got {s.shape}")
-    out = np.zeros_like(r)
-    for side in SIDES:
-        ee = EE_SLICES[side]
-        qs = rotations.normalize(s[ee][3:], what=f"current {side} EE quaternion")
-        q_rel = rotations.normalize(r[..., ee][..., 3:], what=f"relative {side} EE quaternion")
-        out[..., ee.start:ee.start + 3] = r[..., ee][..., :3] + s[ee][:3]
-        out[..., ee.start + 3:ee.stop] = rotations.canonical(rotations.multiply(qs, q_rel))
-        hand = HAND_SLICES[side]
-        out[..., hand] = r[..., hand]
-    return out.astype(np.float32)
+        quat = slice(EE_SLICES[side].start + 3, EE_SLICES[side].stop)
+        v[..., quat] = rotations.canonical(rotations.normalize(v[..., quat],
+                                                               what=f"{side} EE quaternion"))
+    return v.astype(np.float32)

@@ -52,7 +52,7 @@ from star_msgs_py.qos import qos_for, subscriber_qos
 from star_msgs_py.runtime import contract_publisher, node_main, topic_parameter
 from star_msgs_py.stamps import stamp_to_ns
 from star_msgs_py.tactile_codec import decode_tactile
-from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, to_relative
+from star_msgs_py.vectors import EE_SLICES, HAND_SLICES
 from star_sim_bridge.description.hand import load_hand_spec
 
 from .control.chunking import ActionChunker
@@ -231,7 +231,7 @@ class PolicyNode(Node):
     # -- inference ------------------------------------------------------------------------------
     def _infer(self, snapshot: Snapshot):
         if self.replay is not None:
-            return self.replay.chunk(snapshot.observed_ns, snapshot.state)
+            return self.replay.chunk(snapshot.observed_ns)
         observation = snapshot.observation
         seed = self.settings.inference.seed
         self._chunks += 1
@@ -247,12 +247,12 @@ class PolicyNode(Node):
                                  num_steps=self.settings.inference.num_steps, rtc=rtc)
 
     def _rtc_guide(self, snapshot: Snapshot) -> ChunkGuide | None:
-        """The executing chunk, relative to this snapshot's state, for the model to continue."""
+        """The executing chunk's targets at this snapshot's steps, for the model to continue."""
         guide = self.controller.rtc_guide(snapshot)
         if guide is None:
             return None
         rows, frozen, overlap = guide
-        return ChunkGuide(to_relative(rows, snapshot.state), frozen, overlap,
+        return ChunkGuide(rows, frozen, overlap,
                           self.settings.rtc.max_guidance)
 
     # -- commands -------------------------------------------------------------------------------

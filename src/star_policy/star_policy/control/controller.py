@@ -2,8 +2,8 @@
 
 :class:`PolicyController` ties an :class:`ObservationCache`, an :class:`ActionChunker` and a
 :class:`StepLimiter` together. The inference worker asks :meth:`request` for a snapshot when a
-chunk is wanted, runs the model, and hands the relative chunk to :meth:`deliver`, which refuses
-bad ones and turns good ones absolute (``vectors.to_absolute`` with the snapshot's state),
+chunk is wanted, runs the model, and hands the chunk of targets to :meth:`deliver`, which refuses
+bad ones and queues good ones (``vectors.as_targets``: unit quaternions),
 anchored at the observation's time (``Snapshot.observed_ns``: its camera frames). The
 node's timer calls :meth:`tick` at the control rate. Holding means repeating the last command
 sent (nothing is sent before the first one); every hold and refusal has a reason the node logs
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from star_msgs_py.vectors import to_absolute
+from star_msgs_py.vectors import as_targets
 
 from .chunking import ActionChunker
 from .observations import ObservationCache, Snapshot
@@ -101,10 +101,10 @@ class PolicyController:
                 self.counts["rtc_guided"] += 1
             return guide
 
-    def deliver(self, relative: np.ndarray, snapshot: Snapshot, done_ns: int) -> str | None:
+    def deliver(self, chunk: np.ndarray, snapshot: Snapshot, done_ns: int) -> str | None:
         """Accept a chunk computed from ``snapshot`` (finished at ``done_ns``); returns why it
         was refused, or None."""
-        problem = chunk_problem(relative, snapshot.state, self.limits)
+        problem = chunk_problem(chunk, snapshot.state, self.limits)
         with self._lock:
             if snapshot.generation != self.cache.generation or not self.enabled:
                 self.counts["discarded_after_reset"] += 1
@@ -116,7 +116,7 @@ class PolicyController:
             self.latency_ns = (0.8 * self.latency_ns + 0.2 * latency if self.counts["chunks"]
                                else latency)
             self.counts["chunks"] += 1
-            self.chunker.add(to_absolute(relative, snapshot.state), snapshot.observed_ns,
+            self.chunker.add(as_targets(chunk), snapshot.observed_ns,
                              int(done_ns))
             newest = max(t for k, t in snapshot.stamps_ns.items() if k != "instruction")
             self._unsent = ChunkTiming(newest, snapshot.time_ns, int(done_ns))

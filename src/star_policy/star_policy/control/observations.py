@@ -37,7 +37,7 @@ class Snapshot:
     """One complete observation, as of ``time_ns`` (the chunk computed from it starts there)."""
 
     observation: RawObservation
-    state: np.ndarray          # (64,) absolute, the state relative actions refer to
+    state: np.ndarray          # (64,) absolute, what the chunk's reach is bounded from
     time_ns: int
     generation: int            # ObservationCache.generation when taken
     stamps_ns: dict[str, int]  # header stamp of each sample used (the instruction's: receipt)

@@ -7,11 +7,10 @@ Given the episode being run (from ``/star/episode_status``) and an observation (
 sampled, ``Snapshot.observed_ns``, and the state it shows), the replay policy takes the dataset
 episode of that task and seed, the frame built from that observation (the first whose tick is at
 or after the observation's time since episode start: the export takes each sample at the next
-tick, half a period later), the recorded absolute actions from that frame on exactly as
-training does (``training.data.absolute_chunk``), makes them relative to the observation's state
-(``vectors.to_relative``), and passes them through the dataset's normalization and back as a
-checkpoint's model output would be. The node then does
-what it does with any chunk: ``to_absolute``, chunk execution with latency skipping, safety.
+tick, half a period later), the recorded absolute targets from that frame on exactly as
+training does (``training.data.absolute_chunk``), and passes them through the dataset's
+normalization and back as a checkpoint's model output would be. The node then does what it
+does with any chunk: safety, chunk execution with latency skipping.
 In closed loop in the sim, the robot should then do what the expert did: any other outcome is
 a bug in the path from recording to command.
 """
@@ -24,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from star_msgs_py.contract import ACTION_HORIZON
-from star_msgs_py.vectors import ACTIVE_MASK, to_relative
+from star_msgs_py.vectors import ACTIVE_MASK
 from star_teleop.dataset import layout
 from star_teleop.dataset.reader import episode_paths, open_episode
 from star_teleop.dataset.sim_origin import SimOrigin
@@ -90,9 +89,9 @@ class ReplayPolicy:
         """The sim episode now running (from its episode status)."""
         self._running = (str(task), int(seed), int(episode_start_ns))
 
-    def chunk(self, observed_ns: int, state: np.ndarray) -> np.ndarray:
-        """The (H, 64) relative chunk for an observation sampled at ``observed_ns`` (sim time)
-        showing ``state``; raises ReplayError when there is none."""
+    def chunk(self, observed_ns: int) -> np.ndarray:
+        """The (H, 64) chunk of targets for an observation sampled at ``observed_ns`` (sim
+        time); raises ReplayError when there is none."""
         running = self._running
         if running is None:
             raise ReplayError("no episode status received yet: which episode to replay is unknown")
@@ -103,11 +102,10 @@ class ReplayPolicy:
         if observed_ns < start_ns:
             raise ReplayError(f"observation at {observed_ns} ns precedes the episode's start "
                               f"({start_ns} ns)")
-        absolute, _ = absolute_chunk(episode.action, episode.frame_of(observed_ns - start_ns),
-                                     self.horizon)
-        relative = to_relative(absolute, state)
+        targets, _ = absolute_chunk(episode.action, episode.frame_of(observed_ns - start_ns),
+                                    self.horizon)
         stats, mode = self.norm_stats.action, self.norm_stats.mode
-        out = stats.unnormalize(stats.normalize(relative, mode), mode)
+        out = stats.unnormalize(stats.normalize(targets, mode), mode)
         out[:, ~ACTIVE_MASK] = 0.0                  # as VTLAPolicy.infer
         self.served[(task, seed)] += 1
         return out

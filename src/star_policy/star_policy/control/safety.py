@@ -17,7 +17,7 @@ import numpy as np
 
 from star_msgs_py import rotations
 from star_msgs_py.contract import HAND_ACTUATED_JOINTS, SIDES, STATE_DIM
-from star_msgs_py.vectors import ACTIVE_DIM, EE_SLICES, HAND_SLICES, to_absolute
+from star_msgs_py.vectors import ACTIVE_DIM, EE_SLICES, HAND_SLICES
 
 
 @dataclass(frozen=True)
@@ -30,11 +30,10 @@ class SafetyLimits:
     max_chunk_joint_offset_rad: float = 3.2
 
 
-def chunk_problem(relative: np.ndarray, state: np.ndarray, limits: SafetyLimits) -> str | None:
-    """Why a chunk (H, 64) in the model's form (``vectors.to_relative`` of ``state`` (64,))
-    must not be executed, or None if it may. Bounds are on the commands it makes, measured from
-    the current state, whatever the form."""
-    r = np.asarray(relative, dtype=np.float64)
+def chunk_problem(chunk: np.ndarray, state: np.ndarray, limits: SafetyLimits) -> str | None:
+    """Why a chunk (H, 64) of targets as the model predicts them (star_msgs_py.vectors) must not
+    be executed, or None if it may. Its reach is bounded from the current state (64,)."""
+    r = np.asarray(chunk, dtype=np.float64)
     if r.ndim != 2 or r.shape[1] != 64:
         return f"chunk has shape {r.shape}, expected (H, 64)"
     if not np.isfinite(r).all():
@@ -44,7 +43,7 @@ def chunk_problem(relative: np.ndarray, state: np.ndarray, limits: SafetyLimits)
     for side in SIDES:
         if float(np.linalg.norm(r[:, EE_SLICES[side]][:, 3:], axis=1).min()) < 0.5:
             return f"{side} EE quaternion far from unit norm"
-    offset = to_absolute(r, state).astype(np.float64) - np.asarray(state, dtype=np.float64)
+    offset = r - np.asarray(state, dtype=np.float64)
     for side in SIDES:
         reach = float(np.linalg.norm(offset[:, EE_SLICES[side]][:, :3], axis=1).max())
         if reach > limits.max_chunk_offset_m:

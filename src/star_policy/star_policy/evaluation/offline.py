@@ -1,15 +1,15 @@
 """Offline chunk error: how far a policy's chunks are from the recorded actions on dataset frames.
 
 For a frame t of an exported episode, the policy sees the frame's observation (the training
-sample's: ``ChunkDataset.raw_observation``) and answers a relative chunk; made absolute with the
-frame's state (``vectors.to_absolute``, as the policy node does), it is compared step by step
-with the recorded absolute actions t..t+H-1 (``training.data.absolute_chunk``; steps past the
+sample's: ``ChunkDataset.raw_observation``) and answers a chunk of targets; with unit
+quaternions (``vectors.as_targets``, as the policy node does), it is compared step by step
+with the recorded actions t..t+H-1 (``training.data.absolute_chunk``; steps past the
 episode's end are left out). Errors per dimension group, averaged over both arms or hands and
 every compared step: EE position (mm, Euclidean), EE rotation (deg, the angle between the
 quaternions), hand joints (rad, mean absolute over the 10 joints). ``steps`` limits the
 comparison to a chunk's first steps: what the node executes before it replans.
 
-The same numbers for a chunk that holds the current state (relative action zero) give the scale:
+The same numbers for a chunk that holds the current state (every target the state) give the scale:
 how far the recorded actions move within the compared steps.
 """
 from __future__ import annotations
@@ -21,7 +21,7 @@ import numpy as np
 
 from star_msgs_py import rotations
 from star_msgs_py.contract import SIDES
-from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, to_absolute
+from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, as_targets
 
 from ..training.data import absolute_chunk
 
@@ -72,7 +72,7 @@ def chunk_errors(predicted: np.ndarray, recorded: np.ndarray, valid: np.ndarray,
 
 def offline_chunk_errors(infer: Callable[[int], np.ndarray], dataset, frames: Sequence[int],
                          steps: Sequence[int | None] = (None,)) -> dict:
-    """``infer(index) -> (H, 64)`` relative chunk for the dataset sample ``index`` (a
+    """``infer(index) -> (H, 64)`` chunk of targets for the dataset sample ``index`` (a
     ``training.data.ChunkDataset``); errors of its chunks on ``frames`` (flat sample indices)
     for each entry of ``steps``, and those of holding the current state (``hold``), as
     ``{"policy": {steps: ChunkErrors}, "hold": {...}}`` (key ``"all"`` for None)."""
@@ -83,7 +83,7 @@ def offline_chunk_errors(infer: Callable[[int], np.ndarray], dataset, frames: Se
         episode = dataset.episodes[e]
         chunk, ok = absolute_chunk(episode.action, t, horizon)
         state = episode.state[t]
-        predicted.append(to_absolute(np.asarray(infer(int(index))), state))
+        predicted.append(as_targets(np.asarray(infer(int(index)))))
         held.append(np.broadcast_to(state, chunk.shape))
         recorded.append(chunk)
         valid.append(ok)

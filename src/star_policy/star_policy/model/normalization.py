@@ -8,7 +8,7 @@ model outputs there unnormalizes to (almost) no motion; the zero padding stays e
 (A floor of ``h = 1`` would turn a model error of 0.1 into 0.1 m or a broken quaternion.)
 ``mean_std`` mode uses mean and standard deviation instead, with the same floor.
 Action statistics are per dim (64,) or per chunk step and dim (H, 64) (``data.action_stats:
-per_step``): each step of a relative chunk scaled by its own spread.
+per_step``): each step of a chunk scaled by its own spread.
 """
 from __future__ import annotations
 

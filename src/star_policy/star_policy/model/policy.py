@@ -1,8 +1,8 @@
 """The policy: one contract-level observation -> one 50 x 64 action chunk (what the node calls).
 
-Actions come back unnormalized, in the dataset's action representation (EE poses relative to
-the current state, hand joints absolute: star_msgs_py.vectors), float32, with the 30 padding dims exactly zero;
-``vectors.to_absolute`` turns them into commands.
+Actions come back unnormalized, as absolute targets in the action layout (star_msgs_py.vectors),
+float32, with the 30 padding dims exactly zero; ``vectors.as_targets`` makes their quaternions
+unit length for commanding.
 """
 from __future__ import annotations
 
@@ -68,8 +68,7 @@ class VTLAPolicy:
 @dataclass(frozen=True)
 class ChunkGuide:
     """Real-time chunking in the policy's action space: ``previous`` (H, 64) the executing
-    chunk's actions for each new step, relative to the new observation's state and
-    unnormalized (as :meth:`VTLAPolicy.infer` returns them); see :class:`.rtc.RTCGuide`."""
+    chunk's targets for each new step, unnormalized (as :meth:`VTLAPolicy.infer` returns them); see :class:`.rtc.RTCGuide`."""
 
     previous: np.ndarray
     frozen_steps: int

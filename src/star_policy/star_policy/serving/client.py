@@ -59,7 +59,7 @@ class Backoff:
 
 
 class RemotePolicy:
-    """A star-serve server as the node's model: :meth:`infer` -> (H, 64) relative chunk."""
+    """A star-serve server as the node's model: :meth:`infer` -> (H, 64) chunk of targets."""
 
     def __init__(self, url: str, *, token: str | None = None, timeout_s: float = 10.0,
                  backoff: Backoff | None = None,

@@ -4,8 +4,8 @@ Sample ``(episode, t)`` holds the observation of frame t (three camera images, b
 images, the state, the instruction; turned into model inputs by the model's own
 ``ObservationBuilder``, so training and the policy node preprocess identically) and its targets:
 
-* actions: ``vectors.to_relative(action[t:t+H], state[t])`` normalized with the dataset's
-  ``relative_action`` statistics; past the episode's last frame the chunk is padded with the last
+* actions: the absolute targets ``action[t:t+H]`` (star_msgs_py.vectors) normalized with the
+  dataset's ``action_chunk`` statistics; past the episode's last frame the chunk is padded with the last
   action and those steps are marked invalid (``action_valid``), so the loss ignores them;
 * future tactile forces at steps 1..H after t (the model picks T_S = {10, ..., 50} or the DFTP
   steps), padded with the last frame's forces: at the end of a demonstration the contact state
@@ -25,7 +25,6 @@ import numpy as np
 import torch
 
 from star_msgs_py.contract import ACTION_HORIZON, SIDES
-from star_msgs_py.vectors import to_relative
 from star_teleop.dataset import layout
 from star_teleop.dataset.norm_stats import NORM_STATS_VERSION
 from star_teleop.dataset.reader import EpisodeFiles, episode_paths, open_episode
@@ -37,22 +36,22 @@ from ..model.tokenizer import Tokenizer
 from ..model.vtla import Observation
 
 
-ACTION_STATS = {"pooled": "relative_action", "per_step": "relative_action_per_step"}
+ACTION_STATS = {"pooled": "action_chunk", "per_step": "action_chunk_per_step"}
 
 
 def dataset_norm_stats(dataset_dir: str | Path, mode: str = "quantile",
                        action_stats: str = "pooled") -> NormStats:
     """The policy's statistics from the dataset's norm_stats.json: the state, and for actions the
-    ``relative_action`` chunks the policy predicts, pooled over the chunk steps (openpi) or per
+    ``action_chunk`` targets the policy predicts, pooled over the chunk steps (openpi) or per
     step (``action_stats="per_step"``)."""
     path = Path(dataset_dir) / layout.NORM_STATS_FILE
     if not path.is_file():
         raise FileNotFoundError(f"{path} not found: is {dataset_dir} a star-export dataset?")
     doc = json.loads(path.read_text(encoding="utf-8"))
     if doc.get("version", 1) < NORM_STATS_VERSION:
-        raise ValueError(f"{path} is version {doc.get('version', 1)}: its relative_action "
-                         "statistics predate hand joints as absolute targets; export the "
-                         "dataset again (star-export)")
+        raise ValueError(f"{path} is version {doc.get('version', 1)}: its action statistics "
+                         "predate absolute targets (the policy's action form since version "
+                         f"{NORM_STATS_VERSION}); export the dataset again (star-export)")
     key = ACTION_STATS[action_stats]
     if key not in doc:
         raise FileNotFoundError(f"{path} has no {key} statistics (exported by an older "
@@ -71,14 +70,14 @@ def absolute_chunk(action: np.ndarray, t: int, horizon: int = ACTION_HORIZON
     return action[np.minimum(steps, frames - 1)], steps < frames
 
 
-def chunk_targets(state: np.ndarray, action: np.ndarray, forces: np.ndarray, t: int,
+def chunk_targets(action: np.ndarray, forces: np.ndarray, t: int,
                   horizon: int = ACTION_HORIZON) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Targets of frame ``t`` of one episode (state, action (T, 64), forces (T, 2, 268)):
-    relative action chunk (H, 64) (not normalized), valid mask (H,), future forces (2, H, 268)
+    """Targets of frame ``t`` of one episode (action (T, 64), forces (T, 2, 268)):
+    action chunk (H, 64) (absolute, not normalized), valid mask (H,), future forces (2, H, 268)
     at steps t+1..t+H. Past the end the last action / forces repeat (the action steps invalid)."""
     chunk, valid = absolute_chunk(action, t, horizon)
     future = forces[np.minimum(t + 1 + np.arange(horizon), len(forces) - 1)]
-    return to_relative(chunk, state[t]), valid, np.ascontiguousarray(future.transpose(1, 0, 2))
+    return chunk, valid, np.ascontiguousarray(future.transpose(1, 0, 2))
 
 
 @dataclass
@@ -95,7 +94,7 @@ class TrainingBatch:
     """Model inputs and targets of B samples (collated) or one sample (B = 1)."""
 
     observation: Observation
-    actions: torch.Tensor        # (B, H, 64) normalized relative actions
+    actions: torch.Tensor        # (B, H, 64) normalized action targets
     action_valid: torch.Tensor   # (B, H) bool
     future_forces: torch.Tensor  # (B, 2, H, 268) newtons
 
@@ -160,9 +159,9 @@ class ChunkDataset(torch.utils.data.Dataset):
     def __getitem__(self, index: int) -> TrainingBatch:
         e, t = self.locate(index)
         episode = self.episodes[e]
-        relative, valid, future = chunk_targets(episode.state, episode.action, episode.forces, t,
-                                                self.cfg.action_horizon)
-        actions = self.norm_stats.action.normalize(relative, self.norm_stats.mode)
+        chunk, valid, future = chunk_targets(episode.action, episode.forces, t,
+                                             self.cfg.action_horizon)
+        actions = self.norm_stats.action.normalize(chunk, self.norm_stats.mode)
         return TrainingBatch(self.builder([self.raw_observation(index)]),
                              torch.from_numpy(actions)[None], torch.from_numpy(valid)[None],
                              torch.from_numpy(future)[None])

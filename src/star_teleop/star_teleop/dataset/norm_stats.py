@@ -1,12 +1,11 @@
-"""Normalization statistics of a dataset's state, action and relative action chunks.
+"""Normalization statistics of a dataset's state, action and action chunks.
 
 Per dim: mean, std, min, max (exact, over every frame) and the 1st/99th percentiles (exact
 up to ``RESERVOIR_ROWS`` rows, else estimated from a seeded uniform sample of that many rows).
-``relative_action`` is what a policy predicts: ``vectors.to_relative(action[t:t+H], state[t])``
-for every frame t and the H = 50 steps that exist after it, pooled over the steps;
-``relative_action_per_step`` the same per chunk step k (each value an (H, 64) list): a step a
-few frames ahead spans millimetres where step 50 spans decimetres, so a policy can normalize
-each step by its own spread (training ``data.action_stats: per_step``).
+``action_chunk`` is what a policy predicts: the absolute targets ``action[t:t+H]``
+(star_msgs_py.vectors) for every frame t and the H = 50 steps that exist after it, pooled over
+the steps (every frame but the last H-1 counted H times); ``action_chunk_per_step`` the same per
+chunk step k (each value an (H, 64) list; training ``data.action_stats: per_step``).
 """
 from __future__ import annotations
 
@@ -17,11 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from star_msgs_py.contract import ACTION_HORIZON, STATE_DIM
-from star_msgs_py.vectors import to_relative
 
 RESERVOIR_ROWS = 200_000
 NORM_STATS_FORMAT = "star-norm-stats"
-NORM_STATS_VERSION = 2    # 2: hand joints absolute in relative_action (vectors.to_relative)
+NORM_STATS_VERSION = 3    # 2: hand joint targets absolute; 3: EE targets absolute too
 
 
 class StatsAccumulator:
@@ -67,16 +65,15 @@ class StatsAccumulator:
                 "q01": q01.tolist(), "q99": q99.tolist()}
 
 
-def relative_action_chunks(state: np.ndarray, action: np.ndarray,
-                           horizon: int = ACTION_HORIZON) -> list[np.ndarray]:
-    """``to_relative(action[t:t+horizon], state[t])`` for every frame t: (<= horizon, 64) each."""
-    return [to_relative(action[t:t + horizon], state[t]) for t in range(len(state))]
+def action_chunks(action: np.ndarray, horizon: int = ACTION_HORIZON) -> list[np.ndarray]:
+    """``action[t:t+horizon]`` for every frame t: (<= horizon, 64) each."""
+    return [action[t:t + horizon] for t in range(len(action))]
 
 
 def compute_norm_stats(episodes: Iterable[tuple[np.ndarray, np.ndarray]],
                        horizon: int = ACTION_HORIZON) -> dict:
     """Statistics over ``(state (T, 64), action (T, 64))`` pairs, one per episode."""
-    state, action, relative = StatsAccumulator(seed=0), StatsAccumulator(seed=1), \
+    state, action, chunk = StatsAccumulator(seed=0), StatsAccumulator(seed=1), \
         StatsAccumulator(seed=2)
     per_step = [StatsAccumulator(seed=3 + k, reservoir_rows=RESERVOIR_ROWS // horizon)
                 for k in range(horizon)]
@@ -84,9 +81,9 @@ def compute_norm_stats(episodes: Iterable[tuple[np.ndarray, np.ndarray]],
     for s, a in episodes:
         state.add(s)
         action.add(a)
-        chunks = relative_action_chunks(s, a, horizon)
+        chunks = action_chunks(a, horizon)
         if chunks:
-            relative.add(np.concatenate(chunks))
+            chunk.add(np.concatenate(chunks))
         for k, accumulator in enumerate(per_step):
             accumulator.add(np.array([c[k] for c in chunks if len(c) > k]).reshape(-1, STATE_DIM))
         episodes_seen += 1
@@ -95,8 +92,8 @@ def compute_norm_stats(episodes: Iterable[tuple[np.ndarray, np.ndarray]],
         steps.append(accumulator.result() if accumulator.count or not steps else steps[-1])
     return {"format": NORM_STATS_FORMAT, "version": NORM_STATS_VERSION, "episodes": episodes_seen,
             "horizon": horizon, "state": state.result(), "action": action.result(),
-            "relative_action": relative.result(),
-            "relative_action_per_step": {key: [step[key] for step in steps] for key in steps[0]}}
+            "action_chunk": chunk.result(),
+            "action_chunk_per_step": {key: [step[key] for step in steps] for key in steps[0]}}
 
 
 def write_norm_stats(path: Path, stats: dict) -> Path:
@@ -105,7 +102,7 @@ def write_norm_stats(path: Path, stats: dict) -> Path:
 
 
 def load_norm_stats(path: Path) -> dict[str, dict[str, np.ndarray]]:
-    """``{"state"|"action"|"relative_action": {"mean": (64,), ...}}`` as float32 arrays."""
+    """``{"state"|"action"|"action_chunk": {"mean": (64,), ...}}`` as float32 arrays."""
     doc = json.loads(Path(path).read_text(encoding="utf-8"))
     return {group: {k: np.asarray(v, dtype=np.float32) for k, v in doc[group].items()
-                    if k != "count"} for group in ("state", "action", "relative_action")}
+                    if k != "count"} for group in ("state", "action", "action_chunk")}

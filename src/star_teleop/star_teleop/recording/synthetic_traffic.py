@@ -56,12 +56,14 @@ class SyntheticRobot:
     # -- ground truth -------------------------------------------------------------------------
     @staticmethod
     def pose(key: str, t_ns: int) -> np.ndarray:
-        """xyz = (t, offset, 0.5) with t in seconds; a slowly turning unit quaternion."""
+        """xyz = (0.45 + 0.01 (t mod 10), offset, 0.5) with t in seconds (within an arm's reach
+        whatever the hour, and a different x every sample); a slowly turning unit quaternion."""
         t = seconds(t_ns)
         offset = {"left_arm/ee_pose": 0.1, "right_arm/ee_pose": 0.2,
                   "left_arm/ee_command": 0.3, "right_arm/ee_command": 0.4}[key]
         half = 0.05 * t
-        return np.array([t, offset, 0.5, 0.0, 0.0, np.sin(half), np.cos(half)])
+        return np.array([0.45 + 0.01 * (t % 10.0), offset, 0.5, 0.0, 0.0, np.sin(half),
+                         np.cos(half)])
 
     @staticmethod
     def hand(side: str, t_ns: int, *, commanded: bool) -> np.ndarray:
