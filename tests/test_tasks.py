@@ -125,3 +125,35 @@ def test_multi_object_grasping_counts_subtasks_independently():
     open_hand(sim, "left")
     dispose("paper_ball", 0.09)
     assert detect(sim) == "11111111" and sim.episode_status().success
+
+
+
+def test_the_earbud_tables_mat_gives_under_a_press():
+    """The earbud task's table top is soft (task file ``table: mat:``): pressed with 1 N the
+    earbud sinks over a millimetre into it, on the same top without the mat less than 0.3 mm
+    (the roll's tolerance to a pinch height error comes from this)."""
+    import dataclasses
+
+    import mujoco
+
+    from star_sim_bridge.expert.earbud import lowest_point_below
+    from star_sim_bridge.scene import scene_mjcf
+    from star_sim_bridge.tasks.spec import load_task
+
+    soft = load_task("earbud_flipping")
+    assert "mat" in soft.table
+    rigid = dataclasses.replace(soft, table={k: v for k, v in soft.table.items() if k != "mat"})
+    semi_axes = np.asarray(soft.objects[0]["geoms"][0]["size"], dtype=float)
+    sink = {}
+    for name, spec in (("soft", soft), ("rigid", rigid)):
+        model = mujoco.MjModel.from_xml_string(scene_mjcf(spec, 0.002))
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        earbud = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "earbud")
+        data.xfrc_applied[earbud, 2] = -1.0
+        for _ in range(500):
+            mujoco.mj_step(model, data)
+        pose = np.concatenate([data.xpos[earbud], data.xquat[earbud][[1, 2, 3, 0]]])
+        lowest = pose[2] - lowest_point_below(pose, semi_axes)
+        sink[name] = float(spec.table["height"]) - lowest
+    assert sink["soft"] > 1e-3 and 0.0 < sink["rigid"] < 3e-4, sink

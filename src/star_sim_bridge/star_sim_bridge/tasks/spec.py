@@ -4,6 +4,7 @@ A task file describes one scene and how its episode is judged::
 
     name: <file name>            instruction: <language instruction, published latched>
     table: {center: [x, y], half_size: [hx, hy], height: h}      # table top, base_link (m)
+           # optional mat: {solref: [..], solimp: [..]}: MuJoCo contact softness of the top
     sequential: true|false       # true: subtask i counts only after subtask i-1 (paper)
     fixtures:                    # static furniture, z = height above the table top
       - {name, type: box, pos: [x, y, z], size: [hx, hy, hz]}
