@@ -72,10 +72,11 @@ def sample(key):
         return Clock(clock=ns_to_stamp(123_456_789_012)), \
             lambda m: stamp_to_ns(m.clock) == 123_456_789_012 or pytest.fail(str(m))
     if key == "lockstep/hold":
-        hold = SimHold(5, 2**40 + 3, {"joint_states": 2**40, "head_camera/image": 2**40 - 7})
+        hold = SimHold(2**61 + 1, 5, 2**40 + 3, {"joint_states": 2**40,
+                                                 "head_camera/image": 2**40 - 7})
         return encode_hold(hold), lambda m: decode_hold(m) == hold or pytest.fail(str(m))
     if key == "lockstep/permit":
-        permit = Permit(5, 2**40 + 3, {"left_arm/ee_command": 2**40})
+        permit = Permit(2**61 + 1, 5, 2**40 + 3, {"left_arm/ee_command": 2**40})
         return encode_permit(permit), lambda m: decode_permit(m) == permit or pytest.fail(str(m))
     if spec.msg_type == "diagnostic_msgs/msg/DiagnosticArray":
         status = EpisodeStatus("multi_object_grasping", 7, tuple(f"s{i}" for i in range(8)),

@@ -45,9 +45,13 @@ def test_gate_waits_for_permit_and_commands_then_gives_up_once():
     gate = LockstepGate(timeout_s=0.2, warn=warnings.append)
     gate.start_epoch(100)
     assert not gate.may_step(100)
-    gate.offer(Permit(99, 10**9, {}))                      # another episode's permit: ignored
+    gate.offer(Permit(gate.session, 99, 10**9, {}))        # another episode's permit: ignored
     assert not gate.may_step(100) and gate.stale_permits == 1
-    gate.offer(Permit(100, 200, {"left_arm/ee_command": 150}))
+    earlier_sim = LockstepGate(timeout_s=0.2, warn=warnings.append).session
+    assert earlier_sim != gate.session                     # a restarted sim's latched permit
+    gate.offer(Permit(earlier_sim, 100, 10**9, {}))        # for the same epoch: not its own
+    assert not gate.may_step(100) and gate.stale_permits == 2
+    gate.offer(Permit(gate.session, 100, 200, {"left_arm/ee_command": 150}))
     assert not gate.may_step(100)                          # its command has not arrived
     gate.command_arrived("left_arm/ee_command", 150)
     assert gate.may_step(100) and gate.may_step(198) and not gate.may_step(200)

@@ -4,9 +4,10 @@ In lockstep the sim waits for the policy: physics advances only as far as the po
 permits, so an evaluation gives the same result on any computer. Two latched topics carry it:
 
 * ``lockstep/hold`` (sim -> policy): the sim stands still at ``time_ns`` of the episode that
-  began at ``epoch_ns``, and every sample it published so far is listed by contract key with
+  began at ``epoch_ns`` (in the sim process ``session``, a random id: a restarted sim starts
+  again at time 0, and its episodes must not take an earlier process's latched permit), and every sample it published so far is listed by contract key with
   its stamp (``stamps``), so the policy can wait for exactly those samples.
-* ``lockstep/permit`` (policy -> sim): for episode ``epoch_ns``, the sim may take the physics
+* ``lockstep/permit`` (policy -> sim): for episode ``epoch_ns`` of ``session``, the sim may take the physics
   steps that start before ``until_ns``, once it has received the commands listed in
   ``commands`` (contract key -> stamp of the newest one the policy published).
 
@@ -32,16 +33,24 @@ class SimHold:
     """The sim stands at ``time_ns``; ``stamps`` (contract key -> ns) are the newest samples
     it published in this episode (a key without one in this episode is absent)."""
 
+    session: int                  # the sim process's random id
     epoch_ns: int
     time_ns: int
     stamps: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def episode(self) -> tuple[int, int]:
+        """Which episode this is, across sim restarts: (session, epoch_ns)."""
+        return self.session, self.epoch_ns
 
 
 @dataclass(frozen=True)
 class Permit:
     """The sim may step while a step starts before ``until_ns`` and every command of
-    ``commands`` (contract key -> stamp) has arrived; only for the episode ``epoch_ns``."""
+    ``commands`` (contract key -> stamp) has arrived; only for the episode ``epoch_ns`` of the
+    sim process ``session``."""
 
+    session: int
     epoch_ns: int
     until_ns: int
     commands: dict[str, int] = field(default_factory=dict)
@@ -76,24 +85,27 @@ def _prefixed(values: dict[str, int], prefix: str) -> dict[str, int]:
 
 def encode_hold(hold: SimHold) -> DiagnosticArray:
     """A DiagnosticArray stamped ``hold.time_ns``."""
-    return _encode(HOLD_NAME, hold.time_ns, {"epoch_ns": hold.epoch_ns, "time_ns": hold.time_ns,
-                                             **{_STAMP + k: v for k, v in hold.stamps.items()}})
+    return _encode(HOLD_NAME, hold.time_ns, {
+        "session": hold.session, "epoch_ns": hold.epoch_ns, "time_ns": hold.time_ns,
+        **{_STAMP + k: v for k, v in hold.stamps.items()}})
 
 
 def decode_hold(msg: DiagnosticArray) -> SimHold:
     """The SimHold of a message made by :func:`encode_hold`; anything else raises."""
-    values = _decode(msg, HOLD_NAME, ("epoch_ns", "time_ns"))
-    return SimHold(values["epoch_ns"], values["time_ns"], _prefixed(values, _STAMP))
+    values = _decode(msg, HOLD_NAME, ("session", "epoch_ns", "time_ns"))
+    return SimHold(values["session"], values["epoch_ns"], values["time_ns"],
+                   _prefixed(values, _STAMP))
 
 
 def encode_permit(permit: Permit) -> DiagnosticArray:
     """A DiagnosticArray stamped ``permit.until_ns``."""
     return _encode(PERMIT_NAME, permit.until_ns, {
-        "epoch_ns": permit.epoch_ns, "until_ns": permit.until_ns,
+        "session": permit.session, "epoch_ns": permit.epoch_ns, "until_ns": permit.until_ns,
         **{_COMMAND + k: v for k, v in permit.commands.items()}})
 
 
 def decode_permit(msg: DiagnosticArray) -> Permit:
     """The Permit of a message made by :func:`encode_permit`; anything else raises."""
-    values = _decode(msg, PERMIT_NAME, ("epoch_ns", "until_ns"))
-    return Permit(values["epoch_ns"], values["until_ns"], _prefixed(values, _COMMAND))
+    values = _decode(msg, PERMIT_NAME, ("session", "epoch_ns", "until_ns"))
+    return Permit(values["session"], values["epoch_ns"], values["until_ns"],
+                  _prefixed(values, _COMMAND))

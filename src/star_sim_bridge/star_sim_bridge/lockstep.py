@@ -6,7 +6,9 @@ episode start) the sim may take every step that starts before ``until_ns``, once
 the permit lists (contract key -> stamp) have arrived and been applied. So a command stamped
 for a tick is applied before the first step that starts at or after the tick, whatever the
 CPU. A reset starts a new epoch: older permits no longer count, and the sim stands at the
-episode start until the policy permits more.
+episode start until the policy permits more. Each gate draws a random ``session`` id that its
+holds carry and a permit must echo: a restarted sim begins again at time 0, and the latched
+permit of the process before it is not its own.
 
 A policy that disappears must not freeze the sim: after ``timeout_s`` of wall time without
 a new permit the gate warns once and lets the sim run free, until the next permit or reset.
@@ -14,6 +16,7 @@ No ROS here: the node feeds permits and command stamps in, the runner asks :meth
 """
 from __future__ import annotations
 
+import secrets
 import threading
 import time
 from collections.abc import Callable
@@ -27,6 +30,7 @@ class LockstepGate:
     def __init__(self, timeout_s: float, warn: Callable[[str], None]):
         self.timeout_s = float(timeout_s)
         self.warn = warn
+        self.session = secrets.randbits(62)
         self.epoch_ns = 0
         self.timeouts = 0               # how often the sim gave up waiting and ran free
         self.stale_permits = 0          # permits of an earlier episode, ignored
@@ -44,9 +48,9 @@ class LockstepGate:
             self._cond.notify_all()
 
     def offer(self, permit: Permit) -> None:
-        """A permit from the policy; one for another epoch is ignored."""
+        """A permit from the policy; one for another episode or sim process is ignored."""
         with self._cond:
-            if permit.epoch_ns != self.epoch_ns:
+            if permit.session != self.session or permit.epoch_ns != self.epoch_ns:
                 self.stale_permits += 1
                 return
             if self._permit is None or permit.until_ns >= self._permit.until_ns:

@@ -51,7 +51,8 @@ class Outputs(Protocol):
     def episode_status(self, status: EpisodeStatus) -> None: ...
     def instruction(self, text: str) -> None: ...
     def warning(self, text: str) -> None: ...
-    def lockstep_hold(self, epoch_ns: int, time_ns: int, stamps: dict[str, int]) -> None: ...
+    def lockstep_hold(self, session: int, epoch_ns: int, time_ns: int,
+                      stamps: dict[str, int]) -> None: ...
 
 
 class SimRunner:
@@ -238,7 +239,7 @@ class SimRunner:
         self._held = (epoch, now)
         stamps = {s: t for s, t in self.published.items()
                   if s in ("joint_states", "ee_pose", "tactile", "cameras")}
-        self.outputs.lockstep_hold(epoch, now, stamps)
+        self.outputs.lockstep_hold(self.lockstep.session, epoch, now, stamps)
 
     def _anchor(self) -> None:
         self._wall0, self._sim0 = time.monotonic(), self.sim.time_ns

@@ -243,12 +243,13 @@ class SimNode(Node):
     def instruction(self, text: str) -> None:
         self._send("instruction", String(data=text))
 
-    def lockstep_hold(self, epoch_ns: int, time_ns: int, stamps: dict[str, int]) -> None:
+    def lockstep_hold(self, session: int, epoch_ns: int, time_ns: int,
+                      stamps: dict[str, int]) -> None:
         keys = {"joint_states": ["joint_states"],
                 "ee_pose": [*(f"{s}_arm/ee_pose" for s in SIDES), "sim/objects"],   # same steps
                 "tactile": [f"{s}_hand/tactile" for s in SIDES],
                 "cameras": [f"{c}/image" for c in CAMERAS]}
-        self._send("lockstep/hold", encode_hold(SimHold(epoch_ns, time_ns, {
+        self._send("lockstep/hold", encode_hold(SimHold(session, epoch_ns, time_ns, {
             key: stamp for stream, stamp in stamps.items() for key in keys[stream]})))
 
     def warning(self, text: str) -> None:

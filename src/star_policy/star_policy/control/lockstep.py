@@ -60,7 +60,8 @@ class LockstepScheduler:
         controller.latency_ns = float(self.latency_ns)
         self.enabled = controller.enabled
         self.hold: SimHold | None = None
-        self.epoch: int | None = None        # the episode being followed
+        self.episode: tuple[int, int] | None = None   # SimHold.episode being followed
+        self.epoch: int | None = None        # its start (ns)
         self._k = 0                          # next tick index
         self._decided = False                # tick k's chunk request is decided
         self._flight: list | None = None     # [snapshot, request tick ns, computed here]
@@ -80,7 +81,7 @@ class LockstepScheduler:
         """The sim's newest hold; one of a new episode starts the policy afresh there."""
         with self._lock:
             self.hold = hold
-            if self.enabled and hold.epoch_ns != self.epoch:
+            if self.enabled and hold.episode != self.episode:
                 self._restart()
 
     def set_enabled(self, enabled: bool) -> None:
@@ -91,13 +92,13 @@ class LockstepScheduler:
                 self._restart()
             else:
                 self.controller.reset(self.hold.time_ns + 1 if self.hold else 0, enabled=enabled)
-                self.epoch = None
+                self.episode = self.epoch = None
 
     def clock_jumped(self) -> None:
         """The node clock jumped back (a restarted sim may reuse the old epoch's stamps): forget
         the episode and the hold; the next hold starts the policy afresh."""
         with self._lock:
-            self.hold, self.epoch = None, None
+            self.hold, self.episode, self.epoch = None, None, None
             self.controller.reset(0, enabled=self.enabled)
 
     def chunk_done(self, snapshot: Snapshot) -> None:
@@ -114,7 +115,8 @@ class LockstepScheduler:
         self._not_before = hold.time_ns + 1
         if self._flight is not None and not self._flight[2]:   # let it finish first
             self._stale = self._flight[0]
-        self.epoch, self._flight, self._decided, self._chunks = hold.epoch_ns, None, False, 0
+        self.episode, self.epoch = hold.episode, hold.epoch_ns
+        self._flight, self._decided, self._chunks = None, False, 0
         self._commands, self._permit, self._waiting_since = {}, None, None
         self._k = 0
         while self.tick_ns(self._k) < hold.time_ns:
@@ -132,7 +134,8 @@ class LockstepScheduler:
         out = Progress()
         with self._lock:
             hold = self.hold
-            if not self.enabled or self.epoch is None or hold is None or hold.epoch_ns != self.epoch:
+            if not self.enabled or self.episode is None or hold is None \
+                    or hold.episode != self.episode:
                 return out
             while True:
                 t = self.tick_ns(self._k)
@@ -173,7 +176,7 @@ class LockstepScheduler:
             until = self.tick_ns(self._k)
             if self._flight is not None and not self._flight[2]:
                 until = min(until, self._flight[1] + self.latency_ns)
-            permit = Permit(self.epoch, until, dict(self._commands))
+            permit = Permit(self.episode[0], self.epoch, until, dict(self._commands))
             if permit != self._permit:
                 self._permit = out.permit = permit
         return out

@@ -22,6 +22,7 @@ class GridTicker:
         self.reads, self.commands = reads, commands
         self.hold: SimHold | None = None
         self.epoch: int | None = None
+        self.episode: tuple[int, int] | None = None    # SimHold.episode being followed
         self._k = 0
         self._sent: dict[str, int] = {}
 
@@ -31,8 +32,8 @@ class GridTicker:
     def follow(self, hold: SimHold) -> None:
         """The sim's newest hold; one of a new episode starts the grid there."""
         self.hold = hold
-        if hold.epoch_ns != self.epoch:
-            self.epoch, self._k, self._sent = hold.epoch_ns, 0, {}
+        if hold.episode != self.episode:
+            self.episode, self.epoch, self._k, self._sent = hold.episode, hold.epoch_ns, 0, {}
             while self.tick_ns(self._k) < hold.time_ns:
                 self._k += 1
 
@@ -52,4 +53,4 @@ class GridTicker:
         if sent_commands:
             self._sent = dict.fromkeys(self.commands, self.tick_ns(self._k))
         self._k += 1
-        return Permit(self.epoch, self.tick_ns(self._k), dict(self._sent))
+        return Permit(self.episode[0], self.epoch, self.tick_ns(self._k), dict(self._sent))
