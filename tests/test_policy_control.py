@@ -5,7 +5,7 @@ import pytest
 
 from star_msgs_py import rotations
 from star_msgs_py.contract import CAMERAS
-from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, RobotVector, pack
+from star_msgs_py.vectors import HAND_SLICES, RobotVector, pack
 from star_policy.control.chunking import ActionChunker
 from star_policy.control.controller import PolicyController
 from star_policy.control.observations import ObservationCache, Snapshot, stream_keys

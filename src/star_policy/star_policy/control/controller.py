@@ -116,8 +116,7 @@ class PolicyController:
             self.latency_ns = (0.8 * self.latency_ns + 0.2 * latency if self.counts["chunks"]
                                else latency)
             self.counts["chunks"] += 1
-            self.chunker.add(as_targets(chunk), snapshot.observed_ns,
-                             int(done_ns))
+            self.chunker.add(as_targets(chunk), snapshot.observed_ns, int(done_ns))
             newest = max(t for k, t in snapshot.stamps_ns.items() if k != "instruction")
             self._unsent = ChunkTiming(newest, snapshot.time_ns, int(done_ns))
             self.timings.append(self._unsent)
