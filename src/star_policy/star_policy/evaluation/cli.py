@@ -167,6 +167,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--replan-steps", type=int, help="policy node parameter replan_steps")
     parser.add_argument("--temporal-ensemble", action="store_true",
                         help="policy node parameter temporal_ensemble")
+    parser.add_argument("--rtc", action="store_true",
+                        help="policy node parameter rtc.enabled (real-time chunking)")
     parser.add_argument("--lockstep", action=argparse.BooleanOptionalAction, default=True,
                         help="the sim waits for the policy (default; --no-lockstep: it runs free)")
     parser.add_argument("--latency-s", type=float, default=0.1,
@@ -193,6 +195,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         params["replan_steps"] = args.replan_steps
     if args.temporal_ensemble:
         params["temporal_ensemble"] = True
+    if args.rtc:
+        params["rtc.enabled"] = True
     params["inference.seed"] = args.noise_seed
     try:
         if args.task is None:
