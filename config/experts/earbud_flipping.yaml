@@ -32,10 +32,10 @@ table_clearance_m: 0.0005    # the pinch never lower than this above the fingert
 lift_m: 0.015
 # Roll: the pinch moves along the table perpendicular to the axle, the earbud's lowest point kept
 # press_m into the table's rubber mat (ground truth; config/tasks/earbud_flipping.yaml: ~1 N at
-# 1.5 mm). Pressed this deep, a pinch height error of +-2 mm still rolls it (6 seeds each,
-# constant EE height bias added to the expert's commands: +2 mm 6/6, -2 mm 6/6 at 2 mm
-# of press; on the rigid table +1 mm was 2/6). Too deep, the load along the pads slides the
-# earbud up between them toward the palm, using up the fingertips' room.
+# 1.5 mm). Pressed this deep, a pinch height error still rolls it (6 seeds each, a constant EE
+# height bias added to the expert's commands: +-1 mm 6/6, +2 mm 4/6, -2 mm 5/6; on the rigid
+# table +1 mm was 2/6). Too deep, the load along the pads slides the earbud up between them
+# toward the palm, using up the fingertips' room.
 press_m: 0.0015
 roll_speed_m_s: 0.015
 roll_max_m: 0.07

@@ -5,6 +5,8 @@
 name: earbud_flipping
 instruction: flip the earbud over with the thumb and index finger
 # Table top: centre (x, y) in base_link, half extents, height of the top surface (m).
+# A rubber mat on it (MuJoCo contact softness of the top: 0.5 N at 1 mm, 1 N at 1.5 mm, 2 N at
+# 2.2 mm): the roll then forgives a pinch height error of a millimetre or two (docs/sim.md).
 table: {center: [0.62, 0.0], half_size: [0.28, 0.55], height: 0.72,
         mat: {solref: [0.01, 1.0], solimp: [0.9, 0.95, 0.003, 0.5, 2]}}
 sequential: true
