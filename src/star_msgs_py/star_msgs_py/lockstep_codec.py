@@ -5,9 +5,11 @@ permits, so an evaluation gives the same result on any computer. Two latched top
 
 * ``lockstep/hold`` (sim -> policy): the sim stands still at ``time_ns`` of the episode that
   began at ``epoch_ns`` (in the sim process ``session``, a random id: a restarted sim starts
-  again at time 0, and its episodes must not take an earlier process's latched permit), and every sample it published so far is listed by contract key with
+  again at time 0, and its episodes must not take an earlier process's latched permit), and
+  every sample it published so far is listed by contract key with
   its stamp (``stamps``), so the policy can wait for exactly those samples.
-* ``lockstep/permit`` (policy -> sim): for episode ``epoch_ns`` of ``session``, the sim may take the physics
+* ``lockstep/permit`` (policy -> sim): for episode ``epoch_ns`` of ``session``, the sim may
+  take the physics
   steps that start before ``until_ns``, once it has received the commands listed in
   ``commands`` (contract key -> stamp of the newest one the policy published).
 

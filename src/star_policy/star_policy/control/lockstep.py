@@ -61,7 +61,6 @@ class LockstepScheduler:
         self.enabled = controller.enabled
         self.hold: SimHold | None = None
         self.episode: tuple[int, int] | None = None   # SimHold.episode being followed
-        self.epoch: int | None = None        # its start (ns)
         self._k = 0                          # next tick index
         self._decided = False                # tick k's chunk request is decided
         self._flight: list | None = None     # [snapshot, request tick ns, computed here]
@@ -72,6 +71,11 @@ class LockstepScheduler:
         self._permit: Permit | None = None
         self._waiting_since: float | None = None
         self._lock = threading.Lock()
+
+    @property
+    def epoch(self) -> int | None:
+        """The followed episode's start (ns)."""
+        return None if self.episode is None else self.episode[1]
 
     def tick_ns(self, k: int) -> int:
         return int(self.epoch + round(k * self.period_ns))
@@ -92,13 +96,13 @@ class LockstepScheduler:
                 self._restart()
             else:
                 self.controller.reset(self.hold.time_ns + 1 if self.hold else 0, enabled=enabled)
-                self.episode = self.epoch = None
+                self.episode = None
 
     def clock_jumped(self) -> None:
         """The node clock jumped back (a restarted sim may reuse the old epoch's stamps): forget
         the episode and the hold; the next hold starts the policy afresh."""
         with self._lock:
-            self.hold, self.episode, self.epoch = None, None, None
+            self.hold, self.episode = None, None
             self.controller.reset(0, enabled=self.enabled)
 
     def chunk_done(self, snapshot: Snapshot) -> None:
@@ -115,7 +119,7 @@ class LockstepScheduler:
         self._not_before = hold.time_ns + 1
         if self._flight is not None and not self._flight[2]:   # let it finish first
             self._stale = self._flight[0]
-        self.episode, self.epoch = hold.episode, hold.epoch_ns
+        self.episode = hold.episode
         self._flight, self._decided, self._chunks = None, False, 0
         self._commands, self._permit, self._waiting_since = {}, None, None
         self._k = 0

@@ -21,10 +21,14 @@ class GridTicker:
         self.period_ns = 1e9 / rate_hz
         self.reads, self.commands = reads, commands
         self.hold: SimHold | None = None
-        self.epoch: int | None = None
         self.episode: tuple[int, int] | None = None    # SimHold.episode being followed
         self._k = 0
         self._sent: dict[str, int] = {}
+
+    @property
+    def epoch(self) -> int | None:
+        """The followed episode's start (ns)."""
+        return None if self.episode is None else self.episode[1]
 
     def tick_ns(self, k: int) -> int:
         return int(self.epoch + round(k * self.period_ns))
@@ -33,7 +37,7 @@ class GridTicker:
         """The sim's newest hold; one of a new episode starts the grid there."""
         self.hold = hold
         if hold.episode != self.episode:
-            self.episode, self.epoch, self._k, self._sent = hold.episode, hold.epoch_ns, 0, {}
+            self.episode, self._k, self._sent = hold.episode, 0, {}
             while self.tick_ns(self._k) < hold.time_ns:
                 self._k += 1
 
