@@ -7,10 +7,13 @@ one process; then glove-message-in to command-out latency of the glove node thro
     python bench/retarget.py [--seconds 3]
 
 Inputs: every generated human motion (power grasp, pinch, tilted-thumb pinch, finger wiggle) at
-60 Hz through the skeleton-glove FK, both hands. Loss = DexPilot's vector loss (Huber, the
+60 Hz through the skeleton-glove FK, and a real right hand tracked by MediaPipe (the recording
+in config/motions, 20.7 s at 30 Hz, its tracking jumps included; mirrored for the left hand),
+both hands. Loss = DexPilot's vector loss (Huber, the
 reference's weights) against the same per-frame targets for every method; position error = mean
 fingertip distance robot vs glove; thumb error = rotation angle between the fingertip frames;
-pinch gap = the robot's thumb-index tip distance while the glove's tips touch (< 3 mm apart).
+pinch gap = the robot's thumb-index tip distance while the glove's tips touch (< 3 mm apart);
+max step = the largest change of any joint from one frame to the next.
 The robustness table (right hand, per motion): the orientation's price (fingertip error over
 position-only), the cold start (mean loss of the 10 frames after each reset, one every second as
 at every engage, over the same frames solved warm) and glitches (one frame in eleven with a
@@ -39,12 +42,24 @@ from star_teleop.motions import MOTIONS, HandMotionGenerator  # noqa: E402
 from star_teleop.retarget.dexpilot import (AutoCloseConfig, DexPilotTargets, VectorWeights,  # noqa: E402
                                            vector_loss)
 from star_teleop.retarget.hand_kinematics import FINGERS, HandKinematics, fingertip_frame  # noqa: E402
+from star_teleop.retarget.keypoints import fingertip_poses, load_recorded  # noqa: E402
 from star_teleop.retarget.solver import Retargeter  # noqa: E402
 from star_teleop.teleop_config import load_teleop_config  # noqa: E402
 
 HUBER_DELTA = 0.03          # dex-retargeting DexPilotOptimizer's default
 REFERENCE_WEIGHTS = VectorWeights(finger=1.0, wrist=15.0)
 PINCHED = 0.003             # m: glove thumb and index tips this close count as a pinch
+RECORDED = "recorded (MediaPipe)"
+
+
+def motions(side: str, glove: GloveKinematics, seconds: float):
+    """(name, [(fingertip positions, rotations)]) of every generated motion, then the recording."""
+    generator = HandMotionGenerator(glove, seed=1)
+    for motion in MOTIONS:
+        yield motion, [glove.fingertips(a) for a in generator.motion(motion, seconds, 60.0).angles]
+    keypoints, _ = load_recorded()
+    mirror = np.array([1.0, 1.0, 1.0] if side == "right" else [1.0, -1.0, 1.0])
+    yield RECORDED, [fingertip_poses(k * mirror) for k in keypoints]
 
 
 def dex_retargeter(side: str, auto_close: bool):
@@ -66,13 +81,14 @@ def dex_retargeter(side: str, auto_close: bool):
 
 
 def star_retargeter(side: str, kin: HandKinematics, auto_close: bool, orientation: bool,
-                    glitches: bool = True):
+                    glitches: bool = True, gated: bool = True):
     base = load_teleop_config().retarget
     config = dataclasses.replace(
         base, huber_delta=HUBER_DELTA, vector_weights=REFERENCE_WEIGHTS,
         orientation_weights=base.orientation_weights if orientation else {},
         auto_close=AutoCloseConfig(enabled=auto_close),
-        glitches=dataclasses.replace(base.glitches, enabled=glitches))
+        glitches=dataclasses.replace(base.glitches, enabled=glitches),
+        **({} if gated else {"orientation_gate_m": 1e3, "orientation_gate_chord": 1e3}))
     retargeter = Retargeter(kin, config)
 
     def solve(positions, rotations, vectors):
@@ -82,12 +98,16 @@ def star_retargeter(side: str, kin: HandKinematics, auto_close: bool, orientatio
 
 def run_method(solve, frames, kin: HandKinematics, auto_close: bool) -> dict:
     judge = DexPilotTargets(REFERENCE_WEIGHTS, AutoCloseConfig(enabled=auto_close))
-    times, losses, position_errors, thumb_errors, pinch_gaps = [], [], [], [], []
+    times, losses, position_errors, thumb_errors, pinch_gaps, steps = [], [], [], [], [], []
+    q_before = None
     for positions, rotations in frames:
         targets, weights = judge.update(positions)
         start = time.perf_counter()
         q = solve(positions, rotations, targets.copy())
         times.append(time.perf_counter() - start)
+        if q_before is not None:
+            steps.append(float(np.abs(q - q_before).max()))
+        q_before = q
         robot_positions, robot_rotations = kin.forward(q)
         losses.append(vector_loss(robot_positions, targets, weights, HUBER_DELTA))
         position_errors.append(float(np.linalg.norm(robot_positions - positions, axis=1).mean()))
@@ -95,7 +115,7 @@ def run_method(solve, frames, kin: HandKinematics, auto_close: bool) -> dict:
         if np.linalg.norm(positions[0] - positions[1]) < PINCHED:
             pinch_gaps.append(float(np.linalg.norm(robot_positions[0] - robot_positions[1])))
     return {"times": times, "loss": losses, "pos": position_errors, "thumb": thumb_errors,
-            "gap": pinch_gaps}
+            "gap": pinch_gaps, "step": steps}
 
 
 def solver_benchmark(seconds: float) -> None:
@@ -105,13 +125,13 @@ def solver_benchmark(seconds: float) -> None:
     for auto_close in (False, True):
         for side in SIDES:
             kin, glove = HandKinematics(side), GloveKinematics(side)
-            generator = HandMotionGenerator(glove, seed=1)
-            for motion in MOTIONS:
-                frames = [glove.fingertips(a) for a in generator.motion(motion, seconds, 60.0).angles]
+            for motion, frames in motions(side, glove, seconds):
                 for label, kind, orientation in methods:
                     solve = dex_retargeter(side, auto_close) if kind == "dex" else \
                         star_retargeter(side, kin, auto_close, orientation)
                     result = run_method(solve, frames, kin, auto_close)
+                    if kind == "dex":            # the reference on these very frames
+                        dex_median = median(result["times"])
                     key = (auto_close, label)
                     for name, values in result.items():
                         summary.setdefault(key, {}).setdefault(name, []).extend(values)
@@ -120,10 +140,12 @@ def solver_benchmark(seconds: float) -> None:
                                      1e3 * median(result["times"]), 1e3 * percentile(result["times"], 99),
                                      1e3 * statistics.fmean(result["loss"]),
                                      1e3 * statistics.fmean(result["pos"]),
-                                     statistics.fmean(result["thumb"]), _mean_mm(result["gap"])])
-    print_table(f"Retargeting, right hand, {seconds:g} s per motion at 60 Hz (per frame)",
+                                     statistics.fmean(result["thumb"]), _mean_mm(result["gap"]),
+                                     max(result["step"]), dex_median / median(result["times"])])
+    print_table(f"Retargeting, right hand, {seconds:g} s per generated motion at 60 Hz, the "
+                "recording at 30 Hz (per frame); speed-up vs dex-retargeting on the same frames",
                 ["auto-close", "motion", "method", "median ms", "p99 ms", "loss x1e3",
-                 "pos err mm", "thumb err deg", "pinch gap mm"], rows)
+                 "pos err mm", "thumb err deg", "pinch gap mm", "max step rad", "speed-up"], rows)
     totals = []
     for auto_close in (False, True):
         dex = summary[(auto_close, methods[0][0])]
@@ -158,16 +180,16 @@ def with_glitches(frames, seed: int = 0):
 def robustness_benchmark(seconds: float) -> None:
     side, segment = "right", 60
     kin, glove = HandKinematics(side), GloveKinematics(side)
-    generator = HandMotionGenerator(glove, seed=1)
     makers = [("dex-retargeting DexPilot", lambda: dex_retargeter(side, False)),
               ("STAR position only", lambda: star_retargeter(side, kin, False, False)),
               ("STAR + orientation (default)", lambda: star_retargeter(side, kin, False, True)),
+              ("STAR + orientation ungated",
+               lambda: star_retargeter(side, kin, False, True, gated=False)),
               ("STAR default, no glitch filter",
                lambda: star_retargeter(side, kin, False, True, glitches=False))]
     judge = DexPilotTargets(REFERENCE_WEIGHTS, AutoCloseConfig(enabled=False))
     rows = []
-    for motion in MOTIONS:
-        frames = [glove.fingertips(a) for a in generator.motion(motion, seconds, 60.0).angles]
+    for motion, frames in motions(side, glove, seconds):
         glitched = with_glitches(frames)
         errors = {}
         for label, make in makers:
@@ -188,11 +210,14 @@ def robustness_benchmark(seconds: float) -> None:
             rows.append([motion, label, 1e3 * errors[label],
                          errors[label] / errors["STAR position only"]
                          if "STAR position only" in errors else "-",
-                         statistics.fmean(warm["thumb"]), cold, deviation])
-    print_table(f"Robustness, right hand, {seconds:g} s per motion at 60 Hz: the orientation's "
-                "price, cold starts (a reset every 1 s) and glitches (1 frame in 11, 25-85 mm)",
+                         statistics.fmean(warm["thumb"]), cold, max(warm["step"]), deviation])
+    print_table(f"Robustness, right hand, {seconds:g} s per generated motion at 60 Hz and the "
+                "recording at 30 Hz: the orientation's price, cold starts (a reset every "
+                f"{segment} frames), the largest joint step, and added glitches (1 frame in 11, "
+                "25-85 mm)",
                 ["motion", "method", "pos err mm", "pos err / position-only", "thumb err deg",
-                 "loss after reset / warm", "glitch: max joint deviation rad"], rows)
+                 "loss after reset / warm", "max step rad", "added glitch: max joint deviation rad"],
+                rows)
 
 
 def _mean_mm(values: list[float]) -> object:

@@ -26,7 +26,7 @@ retarget:
   # human thumb (7 deg left) but opened that pinch to 14 mm; 0.03 leaves 12 deg and 8 mm, and
   # every other motion's pinch and fingertips closer (bench/retarget.py).
   orientation_weights: {thumb: 0.03}
-  temporal_weight: 4.0e-3      # lambda * |q - q_prev|^2 (dex-retargeting's norm_delta)
+  temporal_weight: 3.0e-2      # lambda * |q - q_prev|^2 (dex-retargeting's norm_delta: 4e-3)
   auto_close:                  # DexPilot's finger-close projection; the STAR paper disables it
     enabled: false
     project_dist: 0.03         # m: thumb-finger distance that starts a projection
@@ -52,10 +52,10 @@ retarget:
   # found, and this budget.
   cold_start_iterations: 60
   cold_start_time_s: 0.03
-  glitches:                    # tracked fingertips that jump are held one frame (retarget/glitches.py)
+  glitches:                    # tracked fingertips that jump: held a frame, then slowed (retarget/glitches.py)
     enabled: true
     max_jump_m: 0.02           # per frame from the last accepted position (60 Hz: 1.2 m/s)
-    max_held_frames: 3         # then the input is taken as it is
+    max_held_frames: 1         # then followed at max_jump_m per frame until caught up
 
 arm:
   # Calibration: pose of the tracker world in the robot base frame (base_link).

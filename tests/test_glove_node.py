@@ -193,8 +193,8 @@ def test_a_glove_frame_that_jumps_is_held_and_logged(ros, teleop, capfd):
         ros.wait_until(lambda: node.stats(SIDE).solved > solved, 10, "that frame solved")
     for _ in range(5):
         send(steady)
-    held = node.stats(SIDE).held_fingertips
+    jumped = node.stats(SIDE).jumped_fingertips
     send(far)                                              # the glitch
     send(steady)
-    assert node.stats(SIDE).held_fingertips == held + 1
-    assert "held fingertips" in capfd.readouterr().err
+    assert node.stats(SIDE).jumped_fingertips == jumped + 1
+    assert "in a frame (tracking glitch?)" in capfd.readouterr().err

@@ -16,6 +16,7 @@ from star_teleop.retarget import dexpilot
 from star_teleop.retarget.dexpilot import AutoCloseConfig, DexPilotTargets, vector_loss
 from star_teleop.retarget.glitches import GlitchConfig, GlitchFilter
 from star_teleop.retarget.hand_kinematics import FINGERS, HandKinematics
+from star_teleop.retarget.keypoints import fingertip_poses, load_recorded, recorded_frames, wrist_frame
 from star_teleop.retarget.solver import RetargetConfig, Retargeter
 from star_teleop.teleop_config import load_teleop_config
 
@@ -343,26 +344,29 @@ def test_an_unreachable_thumb_direction_gives_up_the_direction_not_the_tip(right
     assert tip_ungated > 1.3 * tip_position_only, (tip_ungated, tip_position_only)
 
 
-def test_glitch_filter_holds_one_frame_outliers_and_takes_confirmed_moves_a_frame_late():
-    f = GlitchFilter(GlitchConfig(max_jump_m=0.02, max_held_frames=3))
+def test_glitch_filter_holds_a_one_frame_outlier_and_follows_a_real_move_at_bounded_speed():
+    f = GlitchFilter(GlitchConfig(max_jump_m=0.02, max_held_frames=1))
     base = np.zeros((5, 3))
-    out, _, held = f.filter(base)
-    assert not held.any()
+    out, _, jumped = f.filter(base)
+    assert not jumped.any()
     glitch = base.copy()
     glitch[1, 0] = 0.06                                   # the index jumps 60 mm for one frame
-    out, _, held = f.filter(glitch)
-    assert list(held) == [False, True, False, False, False] and out[1, 0] == 0.0
-    assert f.largest_held_jump_m == pytest.approx(0.06)
-    out, _, held = f.filter(base + 0.001)                 # back: accepted
-    assert not held.any() and out[1, 0] == pytest.approx(0.001)
-    moved = base + [0.05, 0.0, 0.0]                       # a real move: held once, then taken
-    assert f.filter(moved)[2].all()
-    out, _, held = f.filter(moved + 0.002)
-    assert not held.any() and out[0, 0] == pytest.approx(0.052)
-    for k in range(3):                                    # wild input: held 3 frames at most
-        assert f.filter(base + [(-1) ** k * 0.2, 0, 0])[2].all()
-    assert not f.filter(base + [0.3, 0, 0])[2].any()
-    assert f.held_frames == 5
+    out, _, jumped = f.filter(glitch)
+    assert list(jumped) == [False, True, False, False, False] and out[1, 0] == 0.0
+    assert f.largest_jump_m == pytest.approx(0.06)
+    out, _, jumped = f.filter(base + 0.001)               # back: accepted
+    assert not jumped.any() and out[1, 0] == pytest.approx(0.001)
+    moved = base + [0.051, 0.0, 0.0]                      # a real move of 50 mm
+    assert f.filter(moved)[0][0, 0] == pytest.approx(0.001)           # held a frame
+    out, _, jumped = f.filter(moved)                      # confirmed: followed 20 mm a frame
+    assert jumped.all() and out[:, 0] == pytest.approx(0.021, abs=1e-3)
+    assert f.filter(moved)[0][0, 0] == pytest.approx(0.041, abs=1e-3)
+    out, _, jumped = f.filter(moved)                      # caught up: taken as it comes
+    assert not jumped.any() and out[0, 0] == pytest.approx(0.051)
+    outputs = [0.051] + [f.filter(base + [(-1) ** k * 0.3, 0, 0])[0][0, 0]   # never confirmed
+                         for k in range(4)]
+    assert np.abs(np.diff(outputs)).max() == pytest.approx(0.02)   # never more a frame
+    assert f.jump_frames == 8
 
 
 def test_tracking_glitches_do_not_swing_the_joints(right):
@@ -390,4 +394,77 @@ def test_tracking_glitches_do_not_swing_the_joints(right):
     held_back = np.abs(filtered - clean).max()          # a glitched finger lags one frame at most
     swung = np.abs(unfiltered - clean).max()
     assert held_back < 0.15 and swung > 0.3, (held_back, swung)
-    assert retargeter.glitches.held_frames >= len(frames) // 11 - 2
+    assert retargeter.glitches.jump_frames >= len(frames) // 11 - 2
+
+
+# -- recorded human motion (config/motions: a real hand tracked by MediaPipe, glitches and all) --
+@pytest.fixture(scope="module")
+def recorded():
+    return recorded_frames()[0]
+
+
+def test_keypoints_give_the_glove_frame_conventions():
+    keypoints, rate = load_recorded()
+    assert keypoints.shape[1:] == (21, 3) and rate == 30.0
+    rng = np.random.default_rng(0)
+    turn = pin.exp3(rng.normal(size=3))
+    moved = keypoints[200] @ turn.T + [0.3, -0.1, 0.9]      # the same hand anywhere in space
+    assert np.allclose(wrist_frame(moved, "right"), keypoints[200], atol=1e-9)
+    mirrored = keypoints[200] * [1.0, -1.0, 1.0]            # a left hand: its thumb towards -y
+    assert np.allclose(wrist_frame(mirrored @ turn.T, "left"), mirrored, atol=1e-9)
+    positions, rotations = fingertip_poses(keypoints[200])
+    assert np.allclose(positions, keypoints[200][[4, 8, 12, 16, 20]])
+    assert np.allclose(rotations @ rotations.transpose(0, 2, 1), np.eye(3), atol=1e-9)
+    assert np.allclose(np.linalg.det(rotations), 1.0)
+    # z along the distal segment; x (the pad normal) on the side the finger bends towards.
+    index = keypoints[200][5:9]
+    assert np.allclose(rotations[1][:, 2], (index[3] - index[2]) / np.linalg.norm(index[3] - index[2]))
+    assert rotations[1][:, 0] @ (index[0] - index[1]) > 0   # flexed: the pad faces back to the knuckle
+    with pytest.raises(ContractError):
+        fingertip_poses(np.full((21, 3), np.nan))
+    with pytest.raises(ContractError):
+        wrist_frame(np.zeros((20, 3)), "right")
+
+
+def test_recorded_motion_first_frame_after_a_reset_converges_from_any_start_pose(right, recorded):
+    rng = np.random.default_rng(4)
+    for frame in (100, 300, 500):
+        positions, rotations = recorded[frame]
+        reference = Retargeter(right, deployed(max_iterations=200))
+        for _ in range(30):
+            q_ref = reference.retarget(positions, rotations)
+        best = loss_of(right, q_ref, positions)
+        for start in [None, right.lower, right.upper, *rng.uniform(right.lower, right.upper, (2, 10))]:
+            retargeter = Retargeter(right, deployed(cold_start_time_s=10.0))
+            retargeter.reset(start)
+            loss = loss_of(right, retargeter.retarget(positions, rotations), positions)
+            assert loss <= best * 1.10, (frame, start, loss, best)
+
+
+@pytest.mark.parametrize("half", [slice(0, 310), slice(310, None)])
+def test_recorded_motion_orientation_costs_at_most_10_percent_fingertip_error(right, recorded, half):
+    """On real motion the robot matches the tracked hand less well (fingertips 13 mm off on
+    average, the thumb's direction ~50 deg): the gate then all but turns the orientation off (ungated it would turn
+    the thumb 20-30 deg closer for 15 % more fingertip error; bench/retarget.py)."""
+    frames = recorded[half]
+    tip_position_only, thumb_position_only = fingertip_and_thumb_errors(
+        right, frames, deployed(orientation_weights={}))
+    tip, thumb = fingertip_and_thumb_errors(right, frames, deployed())
+    assert tip <= 1.10 * tip_position_only, (tip, tip_position_only)
+    assert thumb <= thumb_position_only + 5.0, (thumb, thumb_position_only)
+
+
+def test_recorded_motion_jumps_do_not_jump_the_joints(right, recorded):
+    """The recording's fingertips jump 20-85 mm in a frame about once in eleven frames: the
+    input filter and the temporal term keep every joint within 0.5 rad of the frame before;
+    without them (dex-retargeting's temporal weight, no filter) joints jump further."""
+    def largest_step(config):
+        retargeter = Retargeter(right, config)
+        q = np.array([retargeter.retarget(p, r) for p, r in recorded])
+        return float(np.abs(np.diff(q, axis=0)).max()), retargeter
+
+    step, retargeter = largest_step(deployed())
+    unfiltered, _ = largest_step(deployed(temporal_weight=4e-3,
+                                          glitches=GlitchConfig(enabled=False)))
+    assert step < 0.5 < unfiltered, (step, unfiltered)
+    assert retargeter.glitches.jump_frames >= len(recorded) // 20

@@ -59,7 +59,7 @@ class SideStats:
     hand_commands: int = 0
     arm_commands: int = 0
     held: int = 0                    # commands republished while holding
-    held_fingertips: int = 0         # frames whose jumping fingertips the retargeter held
+    jumped_fingertips: int = 0       # frames whose jumping fingertips the retargeter held or slowed
     solve_times_s: deque = field(default_factory=lambda: deque(maxlen=2000))
 
 
@@ -292,11 +292,12 @@ class GloveTeleopNode(Node):
             state.stats.solved += 1
             report = state.retargeter.report
             state.stats.solve_times_s.append(report.solve_time_s)
-            if report.held:
-                state.stats.held_fingertips += 1
+            if report.jumped:
+                state.stats.jumped_fingertips += 1
                 self.get_logger().warning(
-                    f"{state.side}: held fingertips {list(report.held)} for a frame: they jumped "
-                    f"{1e3 * report.largest_jump_m:.0f} mm (tracking glitch?)",
+                    f"{state.side}: fingertips {list(report.jumped)} jumped up to "
+                    f"{1e3 * report.largest_jump_m:.0f} mm in a frame (tracking glitch?): held or "
+                    "slowed to retarget.glitches.max_jump_m per frame",
                     throttle_duration_sec=WARN_PERIOD_S)
             stamp_ns = stamp_ns or self.get_clock().now().nanoseconds
             with state.lock:

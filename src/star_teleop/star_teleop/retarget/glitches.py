@@ -1,13 +1,17 @@
-"""Glitch rejection at the retargeting input: a tracked fingertip that jumps is held until the
-jump is confirmed.
+"""Glitch rejection at the retargeting input: a tracked fingertip that jumps is held for a frame,
+and then followed at a bounded speed, never in one leap.
 
-Real hand tracking streams jump: about one frame in eleven lies more than 20 mm from its
-neighbours (up to 85 mm), and a solver that follows such a frame swings the joints by more
-than 0.5 rad for one frame. Per fingertip, a position more than ``max_jump_m`` from the last
-accepted one is held (the last accepted position and rotation are used instead) unless the
-previous frame already jumped to about the same place: a real fast move is then taken one
-frame late, a one-frame outlier never. After ``max_held_frames`` held frames in a row the
-input is taken as it is (the tracker has moved on; holding longer would freeze the finger).
+Real hand tracking streams jump: on the shipped MediaPipe recording (``config/motions``) about
+one frame in eleven has a fingertip more than 20 mm from the frame before (up to 85 mm), and
+those jumps are not one-frame spikes that come back: they come in runs of 2-3 frames during
+fast moves, where the tracker's estimate lurches. Per fingertip, an input more than
+``max_jump_m`` from the last accepted position is held (the last accepted position and
+rotation are used) unless the frame before already jumped to about the same place or the
+fingertip was held ``max_held_frames`` frames in a row; a jump that is not held is limited: the
+fingertip moves ``max_jump_m`` towards the input this frame, and on in the next frames until
+it has caught up. A one-frame outlier never reaches the solver; a real fast move arrives a
+few frames late. (Holding and then taking the input whole, as before, moved the solver in one
+leap after every run of jumps and made the joints jump more on the recording, not less.)
 """
 from __future__ import annotations
 
@@ -22,7 +26,7 @@ class GlitchConfig:
 
     enabled: bool = True
     max_jump_m: float = 0.02     # per frame (60 Hz: 1.2 m/s), from the last accepted position
-    max_held_frames: int = 3
+    max_held_frames: int = 1
 
     def __post_init__(self) -> None:
         if not self.max_jump_m > 0 or self.max_held_frames < 1:
@@ -34,8 +38,8 @@ class GlitchFilter:
 
     def __init__(self, config: GlitchConfig = GlitchConfig()):
         self.config = config
-        self.held_frames = 0                      # frames with at least one fingertip held
-        self.largest_held_jump_m = 0.0            # in the last frame
+        self.jump_frames = 0                       # frames with at least one fingertip held or limited
+        self.largest_jump_m = 0.0                 # in the last frame, of those fingertips
         self.reset()
 
     def reset(self) -> None:
@@ -47,34 +51,45 @@ class GlitchFilter:
 
     def filter(self, positions: np.ndarray, rotations: np.ndarray | None = None
                ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
-        """Positions (n, 3) [and rotations (n, 3, 3)] to use, and which fingertips were held."""
-        held = np.zeros(len(positions), dtype=bool)
-        self.largest_held_jump_m = 0.0
+        """Positions (n, 3) [and rotations (n, 3, 3)] to use, and which fingertips were not taken
+        as they came (held or limited)."""
+        self.largest_jump_m = 0.0
         if not self.config.enabled or self._positions is None:
-            self._accept(positions, rotations, ~held)
-            self._candidate, self._held = positions.copy(), np.zeros(len(positions), dtype=int)
-            return positions, rotations, held
+            self._positions, self._candidate = positions.copy(), positions.copy()
+            self._rotations = None if rotations is None else rotations.copy()
+            self._held = np.zeros(len(positions), dtype=int)
+            return positions, rotations, np.zeros(len(positions), dtype=bool)
         cfg = self.config
-        jump = np.linalg.norm(positions - self._positions, axis=1)
-        confirmed = np.linalg.norm(positions - self._candidate, axis=1) <= cfg.max_jump_m
-        held = (jump > cfg.max_jump_m) & ~confirmed & (self._held < cfg.max_held_frames)
+        step = positions - self._positions
+        jump = np.sqrt(np.einsum("ij,ij->i", step, step))    # (einsum: norm is slow at n=5)
+        far = jump > cfg.max_jump_m
+        if not far.any():                                     # the common case: all taken
+            self._positions[:], self._candidate[:], self._held[:] = positions, positions, 0
+            if rotations is not None:
+                self._rotations = rotations.copy()
+            return self._positions.copy(), rotations, far
+        since = positions - self._candidate
+        confirmed = np.einsum("ij,ij->i", since, since) <= cfg.max_jump_m ** 2
+        held = far & ~confirmed & (self._held < cfg.max_held_frames)
+        limited = far & ~held
         self._candidate = positions.copy()
         self._held = np.where(held, self._held + 1, 0)
-        self._accept(positions, rotations, ~held)
-        if held.any():
-            self.held_frames += 1
-            self.largest_held_jump_m = float(jump[held].max())
-        out_rotations = None
-        if rotations is not None:
-            out_rotations = self._rotations.copy() if self._rotations is not None else rotations
-        return self._positions.copy(), out_rotations, held
+        accepted = positions.copy()
+        accepted[limited] = self._positions[limited] + step[limited] * (
+            cfg.max_jump_m / jump[limited])[:, None]
+        self._accept(accepted, rotations, ~held)
+        self.jump_frames += 1
+        self.largest_jump_m = float(jump[far].max())
+        return self._positions.copy(), self._out_rotations(rotations), far
+
+    def _out_rotations(self, rotations: np.ndarray | None) -> np.ndarray | None:
+        if rotations is None:
+            return None
+        return self._rotations.copy() if self._rotations is not None else rotations
 
     def _accept(self, positions: np.ndarray, rotations: np.ndarray | None,
                 take: np.ndarray) -> None:
-        if self._positions is None:
-            self._positions = positions.copy()
-        else:
-            self._positions[take] = positions[take]
+        self._positions[take] = positions[take]
         if rotations is not None:
             if self._rotations is None:
                 self._rotations = rotations.copy()

@@ -20,7 +20,7 @@ on both iterations and time per frame. The first frame after a reset (no warm st
 from the best of a few start poses, without the temporal pull towards an arbitrary previous
 pose, first with the orientation ungated (it picks the thumb's basin) and then gated from
 there, with ``cold_start_iterations`` and ``cold_start_time_s``. Tracked
-fingertips that jump are held at the input (:mod:`.glitches`).
+fingertips that jump are held or slowed at the input (:mod:`.glitches`).
 """
 from __future__ import annotations
 
@@ -89,8 +89,8 @@ class SolveReport:
     solve_time_s: float = 0.0
     converged: bool = False
     cold: bool = False                          # the first frame after a reset
-    held: tuple[str, ...] = ()                  # fingers whose input jumped and was held
-    largest_jump_m: float = 0.0                 # of the held fingertips
+    jumped: tuple[str, ...] = ()                # fingers whose input jumped (held or limited)
+    largest_jump_m: float = 0.0                 # of those fingertips
 
 
 class Retargeter:
@@ -148,8 +148,8 @@ class Retargeter:
             self._human_axes[:] = tip_rotations.reshape(-1)[self._axis_index]
         targets, weights = self.dexpilot.update(tip_positions)
         q = self._solve(targets, weights / NUM_VECTORS, use_orientation, start)
-        self.report.held = tuple(FINGERS[i] for i in np.flatnonzero(held))
-        self.report.largest_jump_m = self.glitches.largest_held_jump_m
+        self.report.jumped = tuple(FINGERS[i] for i in np.flatnonzero(held))
+        self.report.largest_jump_m = self.glitches.largest_jump_m
         self._q_before, self.q = self.q, q
         self._cold = False
         alpha = self.config.low_pass_alpha
