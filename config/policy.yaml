@@ -18,6 +18,8 @@ inference:
   dtype: float32           # or bfloat16
   num_threads: 0           # torch intra-op threads; 0: every core but one (2 cores: 1, which
                            # bench/policy_node.py measured faster than 2 next to the camera traffic)
+  mask_tactile: false      # hide every tactile token when sampling: a policy trained with touch,
+                           # run without it (the paper's Tab. III "mask T"; star-eval --mask-tactile)
 # Observation streams older than this (header stamp vs the node's clock) make the node hold the
 # last command and stop computing chunks (the instruction is latched and never ages).
 max_age_s:

@@ -52,6 +52,26 @@ def test_round_trip_is_exact(tmp_path):
     np.testing.assert_array_equal(a, b)
 
 
+def test_a_checkpoint_run_with_tactile_masked_ignores_touch(tmp_path):
+    """Tab. III "mask T": the same weights, every tactile token hidden when sampling."""
+    model, stats = tiny_model(), _stats()
+    save_checkpoint(tmp_path, model, stats, BuiltinTokenizer())
+    raw = raw_observation(np.random.default_rng(0))
+    other_touch = np.random.default_rng(1).integers(0, 256, raw.tactile_images.shape, np.uint8)
+
+    def chunks(policy):
+        return [policy.infer(raw.images, touch, raw.state, raw.instruction, seed=1)
+                for touch in (raw.tactile_images, other_touch)]
+    with_touch = chunks(VTLAPolicy.from_checkpoint(tmp_path))
+    masked = chunks(VTLAPolicy.from_checkpoint(tmp_path, mask_tactile=True))
+    assert not np.allclose(*with_touch)
+    np.testing.assert_array_equal(*masked)
+    save_checkpoint(tmp_path / "wo", VTLAModel(load_config("tiny", ablation="wo_tactile")), stats,
+                    BuiltinTokenizer())
+    with pytest.raises(ValueError, match="no tactile input"):
+        VTLAPolicy.from_checkpoint(tmp_path / "wo", mask_tactile=True)
+
+
 def test_a_shipped_checkpoint_holds_the_ema_weights_only(tmp_path):
     model, stats = tiny_model(), _stats()
     ema = {k: v + 0.5 if v.is_floating_point() else v for k, v in model.state_dict().items()}

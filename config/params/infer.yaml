@@ -9,6 +9,7 @@ star_policy:
     ensemble_decay: 0.01                             # its weight exp(-decay * i), i = 0 the oldest chunk
     inference.device: cpu                            # torch device of the model, e.g. cpu or cuda
     inference.dtype: float32                         # or bfloat16
+    inference.mask_tactile: false                    # hide every tactile token when sampling: a policy trained with touch,
     inference.num_steps: 10                          # Euler steps of the flow (the paper: 10)
     inference.num_threads: 0                         # torch intra-op threads; 0: every core but one (2 cores: 1, which
     inference.seed: -1                               # noise seed per chunk: -1 random; >= 0 seed + chunk count (reproducible)

@@ -104,7 +104,8 @@ class PolicyNode(Node):
         else:
             torch.set_num_threads(s.inference.torch_threads())
             self.policy = VTLAPolicy.from_checkpoint(checkpoint, device=s.inference.device,
-                                                     dtype=_DTYPES[s.inference.dtype])
+                                                     dtype=_DTYPES[s.inference.dtype],
+                                                     mask_tactile=s.inference.mask_tactile)
             cfg = self.policy.model.cfg
             cameras, tactile, size = cfg.vision.cameras, cfg.recipe.use_tactile, cfg.vision.image_size
             horizon, name = cfg.action_horizon, cfg.name

@@ -22,6 +22,7 @@ class InferenceSettings:
     device: str = "cpu"
     dtype: str = "float32"
     num_threads: int = 0
+    mask_tactile: bool = False      # hide every tactile token when sampling (Tab. III "mask T")
 
     def torch_threads(self) -> int:
         """``num_threads``, or for 0 every core but one (left to the executor and DDS)."""

@@ -169,6 +169,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="policy node parameter temporal_ensemble")
     parser.add_argument("--rtc", action="store_true",
                         help="policy node parameter rtc.enabled (real-time chunking)")
+    parser.add_argument("--mask-tactile", action="store_true",
+                        help="policy node parameter inference.mask_tactile: every tactile token "
+                             "hidden when sampling (the paper's 'tactile masked at inference')")
     parser.add_argument("--lockstep", action=argparse.BooleanOptionalAction, default=True,
                         help="the sim waits for the policy (default; --no-lockstep: it runs free)")
     parser.add_argument("--latency-s", type=float, default=0.1,
@@ -197,6 +200,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         params["temporal_ensemble"] = True
     if args.rtc:
         params["rtc.enabled"] = True
+    if args.mask_tactile:
+        params["inference.mask_tactile"] = True
     params["inference.seed"] = args.noise_seed
     try:
         if args.task is None:

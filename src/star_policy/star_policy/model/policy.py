@@ -6,8 +6,9 @@ unit length for commanding.
 """
 from __future__ import annotations
 
+
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -34,8 +35,16 @@ class VTLAPolicy:
 
     @classmethod
     def from_checkpoint(cls, directory: str | Path, *, device: torch.device | str = "cpu",
-                        dtype: torch.dtype | None = None) -> "VTLAPolicy":
+                        dtype: torch.dtype | None = None, mask_tactile: bool = False
+                        ) -> "VTLAPolicy":
+        """``mask_tactile``: hide every tactile token when sampling, a policy trained with touch
+        run without it (the paper's Tab. III "mask T")."""
         ckpt: Checkpoint = load_checkpoint(directory, device=device, dtype=dtype)
+        if mask_tactile:
+            cfg = ckpt.model.cfg
+            if not cfg.recipe.use_tactile:
+                raise ValueError(f"{directory}: the model has no tactile input to mask")
+            ckpt.model.cfg = replace(cfg, recipe=replace(cfg.recipe, mask_tactile_at_inference=True))
         return cls(ckpt.model, ckpt.tokenizer, ckpt.norm_stats)
 
     def infer(self, images: Mapping[str, np.ndarray], tactile_images: np.ndarray | None,
