@@ -11,9 +11,10 @@ setup:
 test:
 	@$(ENV) python -m pytest tests
 
-## Run the main job: everything of the robot stack that exists so far.
+## Run the main job: everything of the robot stack that exists so far (the shipped policy in
+## the sim at the end; DEMO_ARGS=--retrain trains one in the demo instead).
 demo:
-	@$(ENV) python scripts/demo.py
+	@$(ENV) python scripts/demo.py $(DEMO_ARGS)
 
 ## Run every benchmark and print its table (benchmark-only references: requirements-bench.txt).
 bench:

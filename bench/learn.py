@@ -14,6 +14,11 @@ the evaluation estimate leave. Progress and the time left are printed throughout
 
     python bench/learn.py [--tasks earbud_flipping,stacked_book_retrieval] [--episodes 40]
                           [--ablation NAME] [--eval-episodes 20] [--out out/bench/learn]
+                          [--mask-tactile] [--ship]
+
+``--mask-tactile`` evaluates the same checkpoint a second time with every tactile token hidden
+(the paper's "tactile masked at inference"); ``--ship`` copies the checkpoint, with a README of
+how it was made and how it scored, to ``config/policies/default`` (the shipped policy).
 """
 from __future__ import annotations
 
@@ -87,6 +92,26 @@ def wilson_cell(rate: float, n: int) -> str:
     return f"{rate:.2f} [{low:.2f}, {high:.2f}]"
 
 
+def ship(out: Path, result: dict, table: str) -> Path:
+    """The run's checkpoint as the shipped policy, with how it was made and how it scored."""
+    from star_msgs_py.paths import config_dir
+    from star_policy.model.checkpoint import ship_checkpoint
+
+    command = "python bench/learn.py " + " ".join(sys.argv[1:])
+    readme = (f"# The shipped policy\n\nTrained and evaluated by `{command}` (bench/learn.py: "
+              f"scripted demonstrations of scene seeds {result['train_seeds'][0]}-"
+              f"{result['train_seeds'][1]} per task, star-train, star-eval in lockstep on seeds "
+              f"{result['eval_seeds'][0]}-{result['eval_seeds'][1]}), {time.strftime('%Y-%m-%d')}."
+              f" The EMA weights.\n\n{table}\n")
+    target = ship_checkpoint(out / "run" / "checkpoints" / "last",
+                             config_dir() / "policies" / "default", readme)
+    keys = ("tasks", "train_seeds", "eval_seeds", "recipe", "ablation", "disturbed",
+            "render_size", "train_steps", "final_flow_loss", "trial_s", "per_task")
+    (target / "learn.json").write_text(json.dumps({k: result[k] for k in keys}, indent=1) + "\n",
+                                       encoding="utf-8")
+    return target
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--tasks", default=DEFAULT_TASKS, help="comma-separated task names")
@@ -106,11 +131,17 @@ def main() -> int:
                              "tracking disturbances (DART)")
     parser.add_argument("--budget-min", type=float, default=90.0, help="the whole run's budget")
     parser.add_argument("--out", type=Path, default=Path("out/bench/learn"))
+    parser.add_argument("--mask-tactile", action="store_true",
+                        help="also evaluate with tactile masked at inference (star-eval --mask-tactile)")
+    parser.add_argument("--ship", action="store_true",
+                        help="ship the checkpoint as config/policies/default")
     parser.add_argument("--data", type=Path, nargs="+",
                         help="earlier star-collect outputs (of the same seeds) to reuse instead of "
                              "step 1; several are merged by star-export")
     args = parser.parse_args()
     tasks = [t for t in args.tasks.split(",") if t]
+    if args.mask_tactile and args.ablation == "wo_tactile":
+        parser.error("--mask-tactile needs a policy with tactile input (not --ablation wo_tactile)")
     if args.eval_seed < args.episodes:
         parser.error(f"--eval-seed {args.eval_seed} overlaps the training seeds 0..{args.episodes - 1}")
     out = args.out
@@ -119,8 +150,10 @@ def main() -> int:
     clock = Clock(args.budget_min * 60)
     result: dict = {"tasks": tasks, "train_seeds": [0, args.episodes - 1],
                     "eval_seeds": [args.eval_seed, args.eval_seed + args.eval_episodes - 1],
-                    "recipe": args.recipe, "ablation": args.ablation, "disturbed": args.disturb}
-    eval_estimate = len(tasks) * args.eval_episodes * EVAL_S_PER_TRIAL
+                    "recipe": args.recipe, "ablation": args.ablation, "disturbed": args.disturb,
+                    "render_size": args.render_size}
+    variants = [("", [])] + ([(" tactile masked", ["--mask-tactile"])] if args.mask_tactile else [])
+    eval_estimate = len(variants) * len(tasks) * args.eval_episodes * EVAL_S_PER_TRIAL
 
     if args.data is None:
         clock.stage("1/4 demonstrations", len(tasks) * args.episodes * COLLECT_S_PER_EPISODE)
@@ -162,16 +195,19 @@ def main() -> int:
 
     clock.stage("4/4 closed-loop evaluation (lockstep)", eval_estimate)
     per_task, result["eval_wall_s"] = {}, 0.0
-    for task in tasks:
-        longest = max(e["sim_s"] for e in collected["episodes"] if e["task"] == task)
-        report_path = out / f"eval_{task}.json"
-        result["eval_wall_s"] += run_logged(
-            ["star-eval", "--checkpoint", str(out / "run" / "checkpoints" / "last"),
-             "--task", task, "--seed", str(args.eval_seed), "--episodes", str(args.eval_episodes),
-             "--seconds", f"{args.trial_factor * longest:.1f}",
-             "--render-size", str(args.render_size), "--report", str(report_path)],
-            out / f"eval_{task}.log", "learn", progress)
-        per_task[task] = json.loads(report_path.read_text(encoding="utf-8"))["per_task"][task]
+    for variant, extra in variants:
+        for task in tasks:
+            longest = max(e["sim_s"] for e in collected["episodes"] if e["task"] == task)
+            name = f"{task}{variant.replace(' ', '_')}"
+            result["trial_s"] = round(args.trial_factor * longest, 1)
+            result["eval_wall_s"] += run_logged(
+                ["star-eval", "--checkpoint", str(out / "run" / "checkpoints" / "last"),
+                 "--task", task, "--seed", str(args.eval_seed), "--episodes", str(args.eval_episodes),
+                 "--seconds", f"{result['trial_s']:.1f}", "--render-size", str(args.render_size),
+                 "--report", str(out / f"eval_{name}.json"), *extra],
+                out / f"eval_{name}.log", "learn", progress)
+            per_task[task + variant] = json.loads(
+                (out / f"eval_{name}.json").read_text(encoding="utf-8"))["per_task"][task]
     result.update(per_task=per_task, wall_s=clock.elapsed)
     (out / "learn.json").write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
 
@@ -182,14 +218,17 @@ def main() -> int:
              json.dumps({k: round(v, 2) for k, v in s["subtask_completion_rates"].items()})]
             for task, s in per_task.items()]
     name = args.recipe + (f"+{args.ablation}" if args.ablation else "")
-    print_table(f"Learning in sim: recipe {name}, {result['train_steps']} training steps "
-                f"(flow loss {result['final_flow_loss']:.3f}), lockstep evaluation; SR and TCR "
-                "with 95 % Wilson intervals",
-                ["task", "demonstrations", "evaluation trials", "SR", "TCR", "per subtask"], rows)
+    title = (f"Learning in sim: recipe {name}, {result['train_steps']} training steps "
+             f"(flow loss {result['final_flow_loss']:.3f}), lockstep evaluation; SR and TCR "
+             "with 95 % Wilson intervals")
+    table = print_table(title, ["task", "demonstrations", "evaluation trials", "SR", "TCR",
+                                "per subtask"], rows)
     print(f"\n[learn] total {clock.elapsed / 60:.1f} min: collection "
           f"{result.get('collect_wall_s', 0) / 60:.1f}, VTP {result.get('vtp_wall_s', 0) / 60:.1f}, "
           f"training {result['train_wall_s'] / 60:.1f}, evaluation "
           f"{result['eval_wall_s'] / 60:.1f}; report {out / 'learn.json'}")
+    if args.ship:
+        print(f"[learn] shipped as {ship(out, result, table)}")
     return 0
 
 

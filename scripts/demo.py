@@ -269,8 +269,40 @@ def stage_record() -> str:
             f"{exported.path} ({'; '.join(shapes)}; instruction {instruction!r})")
 
 
-def stage_policy(episodes: int = 6, train_seconds: float = 120.0, trials: int = 2,
-                 trial_seconds: float = 10.0) -> str:
+def stage_policy(trials: int = 3) -> str:
+    """The shipped policy (``config/policies/default``, made by ``bench/learn.py --ship``) driving
+    the simulated robot through the policy node on scene seeds it was not trained on, in lockstep
+    (the outcome does not depend on this CPU), with an MP4 of every trial. ``--retrain`` trains
+    a policy here instead (minutes: it learns little)."""
+    from star_policy.evaluation.cli import evaluate
+    from star_policy.model.checkpoint import default_checkpoint
+
+    if "--retrain" in sys.argv:
+        return stage_policy_retrained()
+    try:
+        checkpoint = default_checkpoint()
+    except FileNotFoundError as exc:
+        raise Missing(f"{exc}; `python scripts/demo.py --retrain` trains one here") from None
+    made = json.loads((checkpoint / "learn.json").read_text(encoding="utf-8"))
+    task, first = made["tasks"][0], made["eval_seeds"][0]
+    root = OUT / "policy"
+    root.mkdir(parents=True, exist_ok=True)
+    report = evaluate(str(checkpoint), task=task, seeds=list(range(first, first + trials)),
+                      seconds=made["trial_s"], render_size=made["render_size"], lockstep=True,
+                      video_dir=root / "videos", log=lambda _line: None)
+    (root / "eval.json").write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
+    shipped = made["per_task"][task]
+    sequences = " ".join(t["sequence"] for t in report["trials"])
+    return (f"shipped policy ({made['recipe']}, {made['train_steps']} steps on scene seeds "
+            f"{made['train_seeds'][0]}-{made['train_seeds'][1]}) on {task}, held-out seeds "
+            f"{first}-{first + trials - 1}: subtasks {sequences}, SR {report['success_rate']:.2f}, "
+            f"TCR {report['task_completion_rate']:.2f} (its 20-trial evaluation on seeds "
+            f"{made['eval_seeds'][0]}-{made['eval_seeds'][1]}: SR {shipped['success_rate']:.2f}, "
+            f"TCR {shipped['task_completion_rate']:.2f}); videos in {root / 'videos'}")
+
+
+def stage_policy_retrained(episodes: int = 6, train_seconds: float = 120.0, trials: int = 2,
+                           trial_seconds: float = 10.0) -> str:
     """Scripted demonstrations in the sim (sim -> expert -> recorder -> export), a short
     training run of the `tiny` model on them, then the policy node driving the sim in closed
     loop (real DDS, sim time, as fast as the CPU allows): SR and TCR as the paper defines them."""

@@ -77,6 +77,7 @@ def test_a_shipped_checkpoint_holds_the_ema_weights_only(tmp_path):
     ema = {k: v + 0.5 if v.is_floating_point() else v for k, v in model.state_dict().items()}
     save_checkpoint(tmp_path / "run", model, stats, BuiltinTokenizer(), ema_state=ema)
     (tmp_path / "run" / "train_state.json").write_text('{"tasks": ["earbud_flipping"]}')
+    save_file({"adam": torch.zeros(3)}, str(tmp_path / "run" / "train_state.safetensors"))
     shipped = ship_checkpoint(tmp_path / "run", tmp_path / "shipped", "# made by a test\n")
     assert sorted(p.name for p in shipped.iterdir()) == [
         "README.md", "config.yaml", "model.safetensors", "norm_stats.json", "tokenizer.json",

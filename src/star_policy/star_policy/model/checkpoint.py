@@ -142,14 +142,15 @@ def default_checkpoint() -> Path:
 
 def ship_checkpoint(source: str | Path, target: str | Path, readme: str) -> Path:
     """Copy a training checkpoint for shipping: the EMA weights (else the raw ones) as its only
-    weights, config, statistics and tokenizer, and a README saying how it was made."""
+    weights, config, statistics, tokenizer and training record, and a README saying how it was
+    made; no other tensors (the optimizer's state is twice the model's size)."""
     source, target = Path(source), Path(target)
     weights = source / (EMA_WEIGHTS if (source / EMA_WEIGHTS).is_file() else WEIGHTS)
     shutil.rmtree(target, ignore_errors=True)
     target.mkdir(parents=True)
     shutil.copyfile(weights, target / WEIGHTS)
     for path in source.iterdir():
-        if path.is_file() and path.name not in (WEIGHTS, EMA_WEIGHTS):
+        if path.is_file() and path.suffix != ".safetensors":
             shutil.copyfile(path, target / path.name)
     (target / "README.md").write_text(readme, encoding="utf-8")
     return target
