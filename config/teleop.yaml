@@ -26,7 +26,8 @@ retarget:
   # human thumb (7 deg left) but opened that pinch to 14 mm; 0.03 leaves 12 deg and 8 mm, and
   # every other motion's pinch and fingertips closer (bench/retarget.py).
   orientation_weights: {thumb: 0.03}
-  temporal_weight: 3.0e-2      # lambda * |q - q_prev|^2 (dex-retargeting's norm_delta: 4e-3)
+  temporal_weight: 3.0e-2      # lambda * |q - q_prev|^2 (dex-retargeting's norm_delta: 4e-3; at
+                               # that, curled fingers' abduction flipped limit to limit on tracked motion)
   auto_close:                  # DexPilot's finger-close projection; the STAR paper disables it
     enabled: false
     project_dist: 0.03         # m: thumb-finger distance that starts a projection
@@ -44,7 +45,9 @@ retarget:
   # 1 / ((1 + (position error / orientation_gate_m)^2) (1 + (axis chord / orientation_gate_chord)^2))
   # (the chord: norm of the z and x axis differences), taken once per frame. On the generated
   # motions and a thumb pointing across the palm the mean fingertip error stays within 5 % of
-  # position-only (ungated: +2 to +64 %), with 26-66 % of the ungated thumb orientation gain.
+  # position-only (ungated: +2 to +64 %), with 26-66 % of the ungated thumb orientation gain;
+  # on the recorded human hand (config/motions), where the robot thumb matches neither tip nor
+  # direction well, it stays at position-only's error and keeps almost none of the gain.
   orientation_gate_m: 0.001
   orientation_gate_chord: 0.3
   # The first frame after a reset or engage has no warm start: the best of a few start poses,
