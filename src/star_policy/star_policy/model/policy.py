@@ -6,7 +6,6 @@ unit length for commanding.
 """
 from __future__ import annotations
 
-
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path

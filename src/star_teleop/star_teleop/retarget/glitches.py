@@ -38,7 +38,7 @@ class GlitchFilter:
 
     def __init__(self, config: GlitchConfig = GlitchConfig()):
         self.config = config
-        self.jump_frames = 0                       # frames with at least one fingertip held or limited
+        self.jump_frames = 0                      # frames with at least one fingertip held or limited
         self.largest_jump_m = 0.0                 # in the last frame, of those fingertips
         self.reset()
 
