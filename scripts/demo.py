@@ -272,8 +272,8 @@ def stage_record() -> str:
 def stage_policy(trials: int = 3) -> str:
     """The shipped policy (``config/policies/default``, made by ``bench/learn.py --ship``) driving
     the simulated robot through the policy node on scene seeds it was not trained on, in lockstep
-    (the outcome does not depend on this CPU), with an MP4 of every trial. ``--retrain`` trains
-    a policy here instead (minutes: it learns little)."""
+    (the outcome does not depend on this CPU), with an MP4 of every trial. ``--retrain``, or no
+    shipped policy, trains one here instead (minutes: it learns little)."""
     from star_policy.evaluation.cli import evaluate
     from star_policy.model.checkpoint import default_checkpoint
 
@@ -281,8 +281,9 @@ def stage_policy(trials: int = 3) -> str:
         return stage_policy_retrained()
     try:
         checkpoint = default_checkpoint()
-    except FileNotFoundError as exc:
-        raise Missing(f"{exc}; `python scripts/demo.py --retrain` trains one here") from None
+    except FileNotFoundError:
+        return ("no shipped policy yet (none trained here succeeds on held-out seeds: "
+                "docs/results.md), so one is trained here: " + stage_policy_retrained())
     made = json.loads((checkpoint / "learn.json").read_text(encoding="utf-8"))
     task, first = made["tasks"][0], made["eval_seeds"][0]
     root = OUT / "policy"
