@@ -42,14 +42,14 @@ from star_teleop.motions import MOTIONS, HandMotionGenerator  # noqa: E402
 from star_teleop.retarget.dexpilot import (AutoCloseConfig, DexPilotTargets, VectorWeights,  # noqa: E402
                                            vector_loss)
 from star_teleop.retarget.hand_kinematics import FINGERS, HandKinematics, fingertip_frame  # noqa: E402
-from star_teleop.retarget.keypoints import fingertip_poses, load_recorded  # noqa: E402
+from star_teleop.retarget.keypoints import recorded_frames  # noqa: E402
 from star_teleop.retarget.solver import Retargeter  # noqa: E402
 from star_teleop.teleop_config import load_teleop_config  # noqa: E402
 
 HUBER_DELTA = 0.03          # dex-retargeting DexPilotOptimizer's default
 REFERENCE_WEIGHTS = VectorWeights(finger=1.0, wrist=15.0)
 PINCHED = 0.003             # m: glove thumb and index tips this close count as a pinch
-RECORDED = "recorded (MediaPipe)"
+RECORDED_MOTION = "recorded (MediaPipe)"
 
 
 def motions(side: str, glove: GloveKinematics, seconds: float):
@@ -57,9 +57,7 @@ def motions(side: str, glove: GloveKinematics, seconds: float):
     generator = HandMotionGenerator(glove, seed=1)
     for motion in MOTIONS:
         yield motion, [glove.fingertips(a) for a in generator.motion(motion, seconds, 60.0).angles]
-    keypoints, _ = load_recorded()
-    mirror = np.array([1.0, 1.0, 1.0] if side == "right" else [1.0, -1.0, 1.0])
-    yield RECORDED, [fingertip_poses(k * mirror) for k in keypoints]
+    yield RECORDED_MOTION, recorded_frames(side)[0]
 
 
 def dex_retargeter(side: str, auto_close: bool):

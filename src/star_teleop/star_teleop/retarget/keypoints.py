@@ -65,9 +65,14 @@ def load_recorded(path: Path | None = None) -> tuple[np.ndarray, float]:
         return data["keypoints"].astype(np.float64), float(data["rate_hz"])
 
 
-def recorded_frames(path: Path | None = None) -> tuple[list[tuple[np.ndarray, np.ndarray]], float]:
-    """The recording as the retargeter's per-frame input: [(positions, rotations)], rate in Hz."""
+def recorded_frames(side: str = "right", path: Path | None = None
+                    ) -> tuple[list[tuple[np.ndarray, np.ndarray]], float]:
+    """The recording as the retargeter's per-frame input of ``side``: [(positions, rotations)],
+    rate in Hz. For the left hand the right hand is mirrored (y -> -y: the glove's left wrist
+    frame mirrors the right's)."""
     keypoints, rate = load_recorded(path)
+    if side == "left":
+        keypoints = keypoints * [1.0, -1.0, 1.0]
     return [fingertip_poses(k) for k in keypoints], rate
 
 
