@@ -50,9 +50,10 @@ class HandKinematics:
         self.rotations = self._poses[:, :3, :3]
         self.linear_jacobians = np.zeros((len(FINGERS), 3, len(self.joint_names)))
         self.angular_jacobians = np.zeros((len(FINGERS), 3, len(self.joint_names)))
-        # Coupling restricted to the joints that move each fingertip: (5, nv, 10).
-        self._tip_coupling = np.stack([self._support_mask(f)[:, None] * self.coupling
-                                       for f in self.tip_frame_ids])
+        self._moves = self._moving_joints(path)               # (5, 1, 10): joints moving tip f
+        self._skew = np.zeros((len(FINGERS) * 3, 3))          # [p_f]x of each fingertip, stacked
+        origins = 16 * np.arange(len(FINGERS))[:, None] + 4 * np.arange(3) + 3   # in _poses.flat
+        self._skew_to, self._skew_from, self._skew_sign = cross_matrix_layout(origins)
 
     @property
     def num_joints(self) -> int:
@@ -89,11 +90,13 @@ class HandKinematics:
         pin.computeJointJacobians(self.model, self.data, self.full_configuration(q))
         for k, frame in enumerate(self.tip_frame_ids):
             self._poses[k] = pin.updateFramePlacement(self.model, self.data, frame).homogeneous
-        world = self.data.J                                   # (6, nv), spatial, world origin
-        lever = np.einsum("ijk,fk->fij", LEVI_CIVITA, self.positions)   # [p]x^T: w -> w x p
-        point = world[:3] + lever @ world[3:]                 # (5, 3, nv)
-        np.matmul(point, self._tip_coupling, out=self.linear_jacobians)
-        np.matmul(world[3:], self._tip_coupling, out=self.angular_jacobians)
+        actuated = self.data.J @ self.coupling                # (6, 10): spatial, world origin
+        # point velocity v + w x p = v - [p]x w, for the five fingertips in one product
+        self._skew.flat[self._skew_to] = self._skew_sign * self._poses.reshape(-1)[self._skew_from]
+        lever = (self._skew @ actuated[3:]).reshape(len(FINGERS), 3, -1)
+        np.subtract(actuated[:3], lever, out=self.linear_jacobians)
+        self.linear_jacobians *= self._moves
+        np.multiply(actuated[3:], self._moves, out=self.angular_jacobians)
         return self.positions, self.rotations, self.linear_jacobians, self.angular_jacobians
 
     def _coupling_map(self, path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -125,6 +128,20 @@ class HandKinematics:
             raise ValueError(f"joint {joint!r} is not a 1-DoF joint with matching q/v index")
         return self.model.idx_qs[joint_id]
 
+    def _moving_joints(self, path: Path) -> np.ndarray:
+        """(5, 1, 10) mask of the actuated joints that move each fingertip. An actuated joint
+        must drive joints that all support a fingertip or none do (true of any hand whose
+        couplings stay within a finger); the Jacobians are then one product for all five."""
+        masks = []
+        for finger, frame in zip(FINGERS, self.tip_frame_ids):
+            restricted = self._support_mask(frame)[:, None] * self.coupling
+            moves = np.abs(restricted).sum(axis=0) > 0
+            if not np.array_equal(restricted, self.coupling * moves):
+                raise ValueError(f"{path}: an actuated joint drives joints both on and off the "
+                                 f"{finger}'s chain; its fingertip Jacobian is not supported")
+            masks.append(moves)
+        return np.array(masks, dtype=float)[:, None, :]
+
     def _support_mask(self, frame: int) -> np.ndarray:
         mask = np.zeros(self.model.nv)
         for joint in self.model.supports[self.model.frames[frame].parentJoint]:
@@ -145,13 +162,17 @@ class HandKinematics:
                              "poses must be expressed in the hand base frame")
 
 
-def levi_civita() -> np.ndarray:
-    """The permutation tensor: ``einsum("ijk,mk->mij", eps, u) @ w == cross(w, u)``."""
-    eps = np.zeros((3, 3, 3))
-    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-        eps[i, j, k], eps[i, k, j] = 1.0, -1.0
-    return eps
-
-
-LEVI_CIVITA = levi_civita()
-"""The (3, 3, 3) permutation tensor, built once."""
+def cross_matrix_layout(sources: np.ndarray, block_diagonal: bool = False
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """How to fill the cross-product matrices ``[p_k]x`` of k points into one array in a single
+    indexed assignment: ``out.flat[to] = sign * values.flat[source]``, where ``sources`` (k, 3)
+    are the flat indices of each point's coordinates in ``values``. The matrices are stacked
+    into a (3k, 3) array, or placed on the diagonal of a (3k, 3k) one."""
+    sources = np.asarray(sources).reshape(-1, 3)
+    width = 3 * len(sources) if block_diagonal else 3
+    entries = ((0, 1, 2, -1.0), (0, 2, 1, 1.0), (1, 0, 2, 1.0),    # (row, column, coordinate,
+               (1, 2, 0, -1.0), (2, 0, 1, -1.0), (2, 1, 0, 1.0))   #  sign) of [p]x
+    layout = [((3 * k + row) * width + col + (3 * k if block_diagonal else 0), sources[k, coord], s)
+              for k in range(len(sources)) for row, col, coord, s in entries]
+    to, source, sign = np.array(layout, dtype=float).reshape(-1, 3).T
+    return to.astype(int), source.astype(int), sign

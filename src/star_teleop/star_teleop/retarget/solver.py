@@ -35,7 +35,7 @@ from star_msgs_py.errors import ShapeError, require_finite
 from .dexpilot import (NUM_PAIRS, NUM_VECTORS, SELECTION, AutoCloseConfig, DexPilotTargets,
                        VectorWeights)
 from .glitches import GlitchConfig, GlitchFilter
-from .hand_kinematics import FINGERS, LEVI_CIVITA, HandKinematics
+from .hand_kinematics import FINGERS, HandKinematics, cross_matrix_layout
 
 _AXES = (2, 0)    # fingertip frame columns compared: z (along the finger), x (pad normal)
 _MIN_DAMPING, _MAX_DAMPING = 1e-3, 1e3     # Marquardt damping, relative to diag(H)
@@ -110,6 +110,18 @@ class Retargeter:
         self._axis_row_weight = np.repeat(2.0 * weights[self._axis_finger], 3)
         self._axis_wrist_vector = NUM_PAIRS + self._axis_finger     # that finger's tip vector
         self._human_axes = np.zeros((len(self._axis_finger), 3))
+        # d(R a)/dq = omega x (R a) = -[R a]x omega: the axes' cross-product matrices, negated,
+        # on a block diagonal, times the rows of their fingers' angular Jacobians
+        self._axis_cross = np.zeros((3 * len(self._axis_finger),) * 2)
+        to, source, sign = cross_matrix_layout(self._axis_index, block_diagonal=True)
+        self._axis_cross_to, self._axis_cross_from, self._axis_cross_sign = to, source, -sign
+        self._axis_rows = (3 * self._axis_finger[:, None] + np.arange(3)).ravel()
+        # Every residual's Jacobian rows: the 15 DexPilot vectors (x, y, z each), then the axes.
+        self._vector_selection = np.kron(SELECTION, np.eye(3))            # (45, 15)
+        rows = 3 * NUM_VECTORS + 3 * len(self._axis_finger)
+        self._jacobian = np.zeros((rows, kinematics.num_joints))
+        self._residual = np.zeros(rows)
+        self._row_weight = np.zeros(rows)
         self._regularizer = 2.0 * config.temporal_weight * np.eye(kinematics.num_joints)
         self.q = kinematics.neutral.copy()        # last solution (warm start)
         self._q_before = self.q                   # the one before it
@@ -232,41 +244,47 @@ class Retargeter:
                    ) -> tuple[float, np.ndarray, np.ndarray]:
         """Cost, Gauss-Newton Hessian and gradient of E at ``q``.
 
-        Vector part: with ``W`` the Huber IRLS weights, the normal equations of the 15 vector
-        residuals ``S P(q) - T`` fold into the 5 fingertips: ``H = A^T (S^T W S (x) I3) A``.
+        One weighted least-squares system of every residual: the 15 DexPilot vectors ``S P(q) -
+        T`` (Jacobian ``(S (x) I3) A`` from the fingertip Jacobians ``A``, weights the Huber
+        IRLS ones) and the oriented fingertips' axis differences (weights gated), so the normal
+        equations ``J^T W J`` and ``J^T W r`` are two products, whatever is oriented.
         """
         positions, rotations, linear, angular = self.kin.forward_with_jacobians(q)
-        delta = self.config.huber_delta
+        delta, v = self.config.huber_delta, 3 * NUM_VECTORS
         residual = SELECTION @ positions - targets                         # (15, 3)
         distance = np.sqrt(np.einsum("ij,ij->i", residual, residual))
         clipped = np.minimum(distance, delta)
         cost = float(vector_weights @ (clipped * (distance - 0.5 * clipped))) / delta
-        irls = vector_weights / np.maximum(distance, delta)
-        tips_by_joint = linear.reshape(-1, linear.shape[2])                 # (15, n)
-        mixing = (SELECTION.T * irls) @ SELECTION                           # (5, 5)
-        hess = tips_by_joint.T @ (mixing @ linear.reshape(len(FINGERS), -1)).reshape(tips_by_joint.shape)
-        grad = tips_by_joint.T @ (SELECTION.T @ (irls[:, None] * residual)).reshape(-1)
+        self._residual[:v] = residual.ravel()
+        self._row_weight[:v] = np.repeat(vector_weights / np.maximum(distance, delta), 3)
+        np.matmul(self._vector_selection, linear.reshape(v // 3, -1), out=self._jacobian[:v])
         if use_orientation:
-            robot_axes = rotations.reshape(-1)[self._axis_index]           # (m, 3)
-            diff = (robot_axes - self._human_axes).reshape(-1)
-            # d(R a)/dq = omega x (R a) = -[R a]x omega, and -[u]x_ij = eps_ijk u_k
-            skew = np.einsum("ijk,mk->mij", LEVI_CIVITA, robot_axes)
-            axes_by_joint = (skew @ angular[self._axis_finger]).reshape(diff.size, -1)
+            robot_axes = rotations.reshape(-1)
+            diff = robot_axes[self._axis_index] - self._human_axes          # (m, 3)
+            self._axis_cross.flat[self._axis_cross_to] = (self._axis_cross_sign
+                                                          * robot_axes[self._axis_cross_from])
+            np.matmul(self._axis_cross, angular.reshape(-1, angular.shape[2])[self._axis_rows],
+                      out=self._jacobian[v:])
             # The gate: the further the fingertip from its position target, and its axes from
             # the glove's, the less its orientation weighs. Taken at the frame's start point and
             # held for the frame: re-gating every iteration tripled the iterations per frame.
             if self._frame_gate is None and self._ungated:  # cold: full weight, see _solve
                 self._frame_gate = self._axis_row_weight
             elif self._frame_gate is None:
-                mismatch = np.sqrt(np.einsum("ij,ij->i", diff.reshape(-1, 3), diff.reshape(-1, 3)))
+                mismatch = np.sqrt(np.einsum("ij,ij->i", diff, diff))
                 position = distance[self._axis_wrist_vector] / self.config.orientation_gate_m
                 gate = 1.0 / ((1.0 + position ** 2) * (1.0 + self._chord_gate * mismatch ** 2))
                 self._frame_gate = self._axis_row_weight * np.repeat(gate, 3)
-            row_weight = self._frame_gate
-            weighted = axes_by_joint * row_weight[:, None]
-            cost += 0.5 * float(row_weight @ (diff * diff))
-            hess += axes_by_joint.T @ weighted
-            grad += weighted.T @ diff
+            self._residual[v:] = diff.ravel()
+            self._row_weight[v:] = self._frame_gate
+            cost += 0.5 * float(self._frame_gate @ (self._residual[v:] ** 2))
+            rows = slice(None)
+        else:
+            rows = slice(0, v)
+        # Gauss-Newton on every residual at once (Huber by its IRLS weights)
+        jacobian, weighted = self._jacobian[rows], self._jacobian[rows] * self._row_weight[rows, None]
+        hess = jacobian.T @ weighted
+        grad = weighted.T @ self._residual[rows]
         reg = 2.0 * self.config.temporal_weight
         dq = q - q_prev
         cost += 0.5 * reg * float(dq @ dq)
