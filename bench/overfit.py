@@ -5,9 +5,9 @@ data and the commands is broken (the data path itself is proven exact by replay 
 Steps, each through the stack's own commands (subprocesses):
 
 1. ``star-collect --task T --seed S --episodes 1 --variation-seed v`` for v = 0..N-1: N expert
-   demonstrations of the same scene, differing only by the expert's seeded per-episode variation
-   (timing, approach offsets, grasp points) and, with ``--disturb``, by the sim's tracking
-   disturbances the expert recovers from; ``star-export`` merges their recordings into one
+   demonstrations of the same scene, differing by the expert's seeded per-episode variation
+   (timing, approach offsets, grasp points; ``--variation-scale``, 0 for none) and, with
+   ``--disturb``, by the sim's tracking disturbances the expert recovers from; ``star-export`` merges their recordings into one
    dataset (one variation: that collection's dataset).
 2. Reference in the same run: ``star-eval --replay DATASET --task T --seed S`` (the recorded
    chunks of the seed's first demonstration through the policy node, lockstep): what a perfect
@@ -24,7 +24,7 @@ Steps, each through the stack's own commands (subprocesses):
 6. The trials against the demonstrations (``bench/_trajectories.py``): when each hand first
    touched and lifted, and a chart of EE height, hand closure and touch over time.
 
-    python bench/overfit.py [--task earbud_flipping] [--seed 0] [--variations 4]
+    python bench/overfit.py [--task earbud_flipping] [--seed 0] [--variations 4] [--variation-scale X]
                             [--recipe overfit] [--steps N] [--trials 3] [--disturb]
                             [--out out/bench/overfit]
 """
@@ -53,6 +53,8 @@ def collect(out: Path, args) -> tuple[Path, list[dict], float]:
         wall += run(["star-collect", "--output", str(target), "--task", args.task,
                      "--episodes", "1", "--seed", str(args.seed), "--variation-seed", str(v),
                      "--render-size", str(args.render_size), "--overwrite",
+                     *([] if args.variation_scale is None else
+                       ["--variation-scale", str(args.variation_scale)]),
                      *(["--fast"] if args.fast else []), *(["--disturb"] if args.disturb else [])],
                     out / f"collect_{v}.log")
         report = json.loads((target / "collect.json").read_text(encoding="utf-8"))
@@ -118,6 +120,8 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=0, help="the scene seed")
     parser.add_argument("--variations", type=int, default=4,
                         help="demonstrations (expert variation seeds 0..N-1)")
+    parser.add_argument("--variation-scale", type=float,
+                        help="star-collect --variation-scale (default: the experts' config)")
     parser.add_argument("--recipe", default="overfit", help="star-train --config")
     parser.add_argument("--steps", type=int, help="star-train --steps (default: the recipe's)")
     parser.add_argument("--trials", type=int, default=3, help="closed-loop trials (noise seeds)")
@@ -137,7 +141,7 @@ def main() -> int:
     out.mkdir(parents=True, exist_ok=True)
     begin = time.monotonic()
     result: dict = {"task": args.task, "seed": args.seed, "recipe": args.recipe,
-                    "disturbed": args.disturb}
+                    "disturbed": args.disturb, "variation_scale": args.variation_scale}
 
     data_file = out / "demonstrations.json"
     if args.reuse_data and data_file.is_file():

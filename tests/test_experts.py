@@ -94,3 +94,22 @@ def test_a_script_move_stays_within_the_ee_speed_limit_and_the_hand_limits():
     assert np.diff(x).max() * 30.0 <= MAX_EE_SPEED_M_S * 1.01
     assert t >= 1.875 * 0.6 / MAX_EE_SPEED_M_S
     assert all(np.all(c[HAND_SLICES["left"]] >= low - 1e-6) for c in commands)   # inside them
+
+
+@pytest.mark.parametrize("task", ["earbud_flipping", "postcard_retrieval"])
+def test_variation_scale_zero_gives_every_variation_seed_the_nominal_plan(task):
+    sim = Simulation(SimConfig.load(None, task=task, seed=0, realtime=False,
+                                    render={"width": 64, "height": 64}))
+    first = observe(sim, 0.0)
+    later = Observation(1.0, first.state, first.tactile, first.objects)   # mid-reach
+
+    def command(variation_seed: int, scale: float | None) -> np.ndarray:
+        expert = plan_episode(sim.task, 0, first, variation_seed=variation_seed,
+                              variation_scale=scale)
+        expert.action(first)
+        return expert.action(later)
+
+    np.testing.assert_array_equal(command(0, 0.0), command(1, 0.0))
+    assert not np.allclose(command(0, None), command(1, None))    # the config's scale: 1
+    with pytest.raises(ValueError, match="variation scale"):
+        plan_episode(sim.task, 0, first, variation_scale=-1.0)

@@ -78,12 +78,13 @@ def refused_at(expert, episode_start_ns: int) -> bool:
 
 def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, seed: int = 0,
             render_size: int = 224, keep_failed: bool = False, realtime: bool = True,
-            lockstep: bool = True, variation_seed: int = 0, disturb: bool = False,
-            overwrite: bool = False, timeout_s: float = 300.0, log=print) -> dict:
+            lockstep: bool = True, variation_seed: int = 0, variation_scale: float | None = None,
+            disturb: bool = False, overwrite: bool = False, timeout_s: float = 300.0, log=print) -> dict:
     """Record ``episodes`` expert episodes of each task (seeds ``seed``, ``seed + 1``, ...) and
     export the kept ones into one dataset; returns the report (also written to
-    ``<output>/collect.json``). ``disturb``: the sim's tracking disturbances, seeded by
-    ``variation_seed`` (:mod:`star_sim_bridge.disturbance`)."""
+    ``<output>/collect.json``). ``variation_scale`` scales the demonstrations' own variation
+    (default: config/experts/variation.yaml; 0: the nominal plan). ``disturb``: the sim's
+    tracking disturbances, seeded by ``variation_seed`` (:mod:`star_sim_bridge.disturbance`)."""
     from star_sim_bridge.expert_node import ExpertNode
     from star_teleop.record_node import RecorderNode
 
@@ -93,13 +94,16 @@ def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, see
     output = Path(output)
     prepare_output(output, overwrite)
     report = {"tasks": tasks, "source": "scripted expert (star_sim_bridge.expert)",
-              "variation_seed": variation_seed, "disturbed": disturb, "realtime": realtime,
+              "variation_seed": variation_seed, "variation_scale": variation_scale,
+              "disturbed": disturb, "realtime": realtime,
               "lockstep": lockstep, "episodes": []}
     with SimSession(task=tasks[0], seed=seed, render_size=render_size, realtime=realtime,
                     lockstep=lockstep,
                     disturbance_seed=variation_seed if disturb else None) as session:
         expert = session.add(ExpertNode(context=session.context, parameter_overrides=[
             SIM_TIME, Parameter("variation_seed", value=int(variation_seed)),
+            *([] if variation_scale is None else
+              [Parameter("variation_scale", value=float(variation_scale))]),
             Parameter("lockstep.enabled", value=lockstep)]))
         recorder = session.add(RecorderNode(context=session.context, parameter_overrides=[
             SIM_TIME, Parameter("output_dir", value=str(output / "episodes")),
@@ -210,6 +214,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="scene seed of the first episode")
     parser.add_argument("--variation-seed", type=int, default=0,
                         help="seed of the demonstrations' own variation (timing, offsets)")
+    parser.add_argument("--variation-scale", type=float,
+                        help="scale of that variation (default: config/experts/variation.yaml; "
+                             "0: every demonstration of a scene follows the nominal plan)")
     parser.add_argument("--render-size", type=int, default=224, help="camera images, square")
     parser.add_argument("--keep-failed", action="store_true",
                         help="keep episodes in which the expert completed no subtask")
@@ -225,6 +232,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
     if args.episodes < 1:
         parser.error("--episodes must be at least 1")
+    if args.variation_scale is not None and not args.variation_scale >= 0:
+        parser.error("--variation-scale must be >= 0")
     try:
         tasks = task_list(args.task)
         prepare_output(args.output, args.overwrite)
@@ -235,7 +244,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     report = collect(args.output, task=tasks, episodes=args.episodes, seed=args.seed,
                      render_size=args.render_size, keep_failed=args.keep_failed,
                      realtime=not args.fast, lockstep=not args.no_lockstep,
-                     variation_seed=args.variation_seed, disturb=args.disturb, overwrite=True)
+                     variation_seed=args.variation_seed, variation_scale=args.variation_scale,
+                     disturb=args.disturb, overwrite=True)
     for name, rate in report["success_rate"].items():
         print(f"[collect] {name}: {rate * args.episodes:.0f} of {args.episodes} episodes succeeded")
     lost = [e for e in report["episodes"] if "error" in e or "export_error" in e]

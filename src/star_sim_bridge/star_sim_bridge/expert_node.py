@@ -58,6 +58,8 @@ class ExpertNode(Node):
         rate = float(self.declare_parameter("rate_hz", contract.CONTROL_RATE_HZ).value)
         self.hold_s = float(self.declare_parameter("hold_s", 1.0).value)
         self.variation_seed = int(self.declare_parameter("variation_seed", 0).value)
+        default_scale = float((self.config.get("variation") or {}).get("scale", 1.0))
+        self.variation_scale = float(self.declare_parameter("variation_scale", default_scale).value)
         self.geometry = HandGeometry()
         lockstep = bool(self.declare_parameter("lockstep.enabled", False).value)
         self._pub = {key: contract_publisher(self, key) for key in _COMMANDS}
@@ -183,6 +185,7 @@ class ExpertNode(Node):
                 try:
                     self._expert = plan_episode(self._task, episode.seed, first, self.config,
                                                 variation_seed=self.variation_seed,
+                                                variation_scale=self.variation_scale,
                                                 geometry=self.geometry)
                 except (NoExpertError, ValueError) as exc:
                     self._refuse(episode, exc)

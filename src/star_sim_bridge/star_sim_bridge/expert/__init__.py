@@ -40,17 +40,21 @@ def load_expert_config(directory: str | Path | None = None) -> dict:
 
 
 def plan_episode(task: TaskSpec, seed: int, first: Observation, config: dict | None = None, *,
-                 variation_seed: int = 0, geometry: HandGeometry | None = None) -> Expert:
+                 variation_seed: int = 0, variation_scale: float | None = None,
+                 geometry: HandGeometry | None = None) -> Expert:
     """The expert for one episode of ``task`` (scene ``seed``), from its first observation.
 
     ``variation_seed`` picks the demonstration's own variation (timing, offsets) of the scene;
-    config ``variation.scale`` 0 turns variation off.
+    ``variation_scale`` (default: config ``variation.scale``) scales it, 0 turns it off.
     """
     config = load_expert_config() if config is None else config
     if task.name not in PLANNERS or task.name not in config:
         known = sorted(set(PLANNERS) & set(config))
         raise NoExpertError(f"no scripted expert for task {task.name!r} (experts: {known})")
     module = importlib.import_module(f".{PLANNERS[task.name]}", __name__)
-    scale = float((config.get("variation") or {}).get("scale", 1.0))
+    scale = (float((config.get("variation") or {}).get("scale", 1.0)) if variation_scale is None
+             else float(variation_scale))
+    if not scale >= 0.0:
+        raise ValueError(f"variation scale must be >= 0, got {scale}")
     variation = Variation(np.random.default_rng([int(seed), int(variation_seed)]), scale)
     return module.plan(task, first, config[task.name], variation, geometry or HandGeometry())
