@@ -86,7 +86,7 @@ def star_retargeter(side: str, kin: HandKinematics, auto_close: bool, orientatio
         orientation_weights=base.orientation_weights if orientation else {},
         auto_close=AutoCloseConfig(enabled=auto_close),
         glitches=dataclasses.replace(base.glitches, enabled=glitches),
-        **({} if gated else {"orientation_gate_m": 1e3, "orientation_gate_chord": 1e3}))
+        **({} if gated else {"orientation_price": None}))
     retargeter = Retargeter(kin, config)
 
     def solve(positions, rotations, vectors):

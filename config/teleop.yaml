@@ -41,15 +41,12 @@ retarget:
   max_iterations: 8            # Levenberg-Marquardt iterations per frame (warm-started)
   max_solve_time_s: 0.003      # per hand per frame; the best iterate so far is used after it
   step_tolerance: 3.0e-3       # rad: a smaller step is the last one
-  # Orientation never costs the grasp: a fingertip's orientation weight is scaled by
-  # 1 / ((1 + (position error / orientation_gate_m)^2) (1 + (axis chord / orientation_gate_chord)^2))
-  # (the chord: norm of the z and x axis differences), taken once per frame. On the generated
-  # motions and a thumb pointing across the palm the mean fingertip error stays within 5 % of
-  # position-only (ungated: +2 to +64 %), with 26-66 % of the ungated thumb orientation gain;
-  # on the recorded human hand (config/motions), where the robot thumb matches neither tip nor
-  # direction well, it stays at position-only's error and keeps almost none of the gain.
-  orientation_gate_m: 0.001
-  orientation_gate_chord: 0.3
+  # Orientation never costs the grasp: its weight is scaled down, once per frame, until the rise
+  # of the DexPilot vector loss it causes (predicted by the Gauss-Newton model) is at most this
+  # share of that loss; null: no bound. At 0.015 the mean fingertip error stays within 8 % of
+  # position-only on every bench motion (generated and the recorded human hand; unbounded: up
+  # to +22 %) with 61-100 % of the unbounded thumb-orientation gain (bench/retarget.py).
+  orientation_price: 0.015
   # The first frame after a reset or engage has no warm start: the best of a few start poses,
   # no pull towards the arbitrary previous pose, orientation ungated until the thumb's basin is
   # found, and this budget.

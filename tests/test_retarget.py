@@ -185,7 +185,7 @@ def test_orientation_term_lowers_thumb_orientation_error_on_tilted_thumb_inputs(
     errors = {}
     for weight in (0.0, 0.1):     # the term itself, ungated (see the gate's test below)
         retargeter = Retargeter(right, RetargetConfig(orientation_weights={"thumb": weight},
-                                                      orientation_gate_m=1.0, **UNBOUNDED))
+                                                      orientation_price=None, **UNBOUNDED))
         errors[weight] = np.mean([rotation_angle(right.forward(retargeter.retarget(p, r))[1][0], r[0])
                                   for p, r in frames])
     # By position alone the robot thumb stays opposed, about 30 deg from the supinated human
@@ -262,6 +262,8 @@ def test_config_rejects_unknown_fingers_and_bad_values():
         RetargetConfig(orientation_weights={"pinky": 1.0})
     with pytest.raises(ValueError, match="low_pass_alpha"):
         RetargetConfig(low_pass_alpha=0.0)
+    with pytest.raises(ValueError, match="orientation_price"):
+        RetargetConfig(orientation_price=-0.01)
     with pytest.raises(ValueError, match="escape_dist"):
         AutoCloseConfig(project_dist=0.06, escape_dist=0.05)
 
@@ -300,7 +302,7 @@ def test_the_first_frame_after_a_reset_converges_from_any_start_pose(right, moti
         retargeter.reset(start)
         q = retargeter.retarget(positions, rotations)
         assert retargeter.report.cold
-        # Within 10 %: cold, the orientation weighs without its chord gate (it picks the basin).
+        # Within 10 %: cold, the orientation weighs in full first (it picks the basin).
         loss = loss_of(right, q, positions)
         assert loss <= best * 1.10, (start, loss, best)
 
@@ -316,13 +318,15 @@ def fingertip_and_thumb_errors(kin, frames, config):
 
 
 @pytest.mark.parametrize("motion", MOTIONS)
-def test_orientation_costs_at_most_10_percent_fingertip_error_and_turns_the_thumb(right, motion):
+def test_orientation_costs_at_most_10_percent_fingertip_error_and_keeps_most_of_its_gain(right, motion):
     frames = motion_frames("right", motion)
     tip_position_only, thumb_position_only = fingertip_and_thumb_errors(
         right, frames, deployed(orientation_weights={}))
     tip, thumb = fingertip_and_thumb_errors(right, frames, deployed())
+    _, thumb_unbounded = fingertip_and_thumb_errors(right, frames, deployed(orientation_price=None))
     assert tip <= 1.10 * tip_position_only, (tip, tip_position_only)
-    assert thumb < thumb_position_only - 1.0, (thumb, thumb_position_only)
+    gain, unbounded_gain = thumb_position_only - thumb, thumb_position_only - thumb_unbounded
+    assert gain > 0.5 * unbounded_gain > 1.0, (thumb, thumb_position_only, thumb_unbounded)
 
 
 def test_an_unreachable_thumb_direction_gives_up_the_direction_not_the_tip(right):
@@ -338,8 +342,7 @@ def test_an_unreachable_thumb_direction_gives_up_the_direction_not_the_tip(right
     tip_position_only, _ = fingertip_and_thumb_errors(right, across,
                                                       deployed(orientation_weights={}))
     tip_gated, _ = fingertip_and_thumb_errors(right, across, deployed())
-    tip_ungated, _ = fingertip_and_thumb_errors(right, across, deployed(
-        orientation_gate_m=1.0, orientation_gate_chord=1e3))
+    tip_ungated, _ = fingertip_and_thumb_errors(right, across, deployed(orientation_price=None))
     assert tip_gated <= 1.10 * tip_position_only, (tip_gated, tip_position_only)
     assert tip_ungated > 1.3 * tip_position_only, (tip_ungated, tip_position_only)
 
@@ -444,14 +447,16 @@ def test_recorded_motion_first_frame_after_a_reset_converges_from_any_start_pose
 @pytest.mark.parametrize("half", [slice(0, 310), slice(310, None)])
 def test_recorded_motion_orientation_costs_at_most_10_percent_fingertip_error(right, recorded, half):
     """On real motion the robot matches the tracked hand less well (fingertips 13 mm off on
-    average, the thumb's direction ~50 deg): the gate then all but turns the orientation off (ungated it would turn
-    the thumb 20-30 deg closer for 15 % more fingertip error; bench/retarget.py)."""
+    average, the thumb's direction ~50 deg; ungated the orientation would turn the thumb ~26 deg
+    closer for 16 % more fingertip error): bounded in price, it keeps most of that turn."""
     frames = recorded[half]
     tip_position_only, thumb_position_only = fingertip_and_thumb_errors(
         right, frames, deployed(orientation_weights={}))
     tip, thumb = fingertip_and_thumb_errors(right, frames, deployed())
+    _, thumb_unbounded = fingertip_and_thumb_errors(right, frames, deployed(orientation_price=None))
     assert tip <= 1.10 * tip_position_only, (tip, tip_position_only)
-    assert thumb <= thumb_position_only + 5.0, (thumb, thumb_position_only)
+    gain, unbounded_gain = thumb_position_only - thumb, thumb_position_only - thumb_unbounded
+    assert gain > 0.5 * unbounded_gain > 5.0, (thumb, thumb_position_only, thumb_unbounded)
 
 
 def test_recorded_motion_jumps_do_not_jump_the_joints(right, recorded):

@@ -3,18 +3,17 @@
 Per frame it minimises, over the actuated joints ``q`` within their limits,
 
     E(q) = DexPilot vector loss (dexpilot.py)
-         + sum_f w_f g_f (|z_f(q) - z*_f|^2 + |x_f(q) - x*_f|^2)   orientation of fingertip f
+         + g sum_f w_f (|z_f(q) - z*_f|^2 + |x_f(q) - x*_f|^2)   orientation of fingertip f
          + lambda |q - q_prev|^2                                    temporal regularizer
 
 where ``z``/``x`` are the fingertip frame's finger axis and pad normal (robot from FK, ``*`` from
-the glove). The orientation is bought only where it costs little position: its weight is
-gated by the fingertip's position error e_f (wrist-to-tip vector residual) and by how far the
-axes are from matching (chord c_f, the norm of the axis differences),
-``g_f = 1 / ((1 + (e_f / orientation_gate_m)^2) (1 + (c_f / orientation_gate_chord)^2))``, so a
+the glove). The orientation is bought only where it costs little position: the gate g <= 1 is
+chosen so that the orientation raises the vector loss by at most ``orientation_price`` of it (the
+rise predicted from the Gauss-Newton model: ``d^T H_p d / 2`` for the solution's move ``d``), so a
 thumb that cannot match both the tip and its direction gives up the direction, not the grasp.
 The solver is a damped Gauss-Newton (Levenberg-Marquardt) on this small problem: analytic
 pinocchio frame Jacobians through the passive-joint coupling, Huber handled by iteratively
-reweighted least squares (the gate is taken once per frame, at its start point), box limits by
+reweighted least squares (the gate is set once per frame, at its start point), box limits by
 an active set plus projection, a warm start extrapolated from the last two frames, and a bound
 on both iterations and time per frame. The first frame after a reset (no warm start) starts
 from the best of a few start poses, without the temporal pull towards an arbitrary previous
@@ -32,7 +31,7 @@ import numpy as np
 
 from star_msgs_py.errors import ShapeError, require_finite
 
-from .dexpilot import (NUM_PAIRS, NUM_VECTORS, SELECTION, AutoCloseConfig, DexPilotTargets,
+from .dexpilot import (NUM_VECTORS, SELECTION, AutoCloseConfig, DexPilotTargets,
                        VectorWeights)
 from .glitches import GlitchConfig, GlitchFilter
 from .hand_kinematics import FINGERS, HandKinematics, cross_matrix_layout
@@ -55,8 +54,7 @@ class RetargetConfig:
     max_iterations: int = 8
     max_solve_time_s: float = 0.003
     step_tolerance: float = 3e-3
-    orientation_gate_m: float = 0.001
-    orientation_gate_chord: float = 0.3
+    orientation_price: float | None = 0.015
     cold_start_iterations: int = 60
     cold_start_time_s: float = 0.03
     glitches: GlitchConfig = GlitchConfig()
@@ -74,10 +72,10 @@ class RetargetConfig:
             raise ValueError(f"low_pass_alpha must be in (0, 1] or null, got {self.low_pass_alpha}")
         if self.max_iterations < 1 or self.huber_delta <= 0:
             raise ValueError("max_iterations must be >= 1 and huber_delta > 0")
-        if (self.cold_start_iterations < 1 or not self.orientation_gate_m > 0
-                or not self.orientation_gate_chord > 0):
-            raise ValueError("cold_start_iterations must be >= 1 and orientation_gate_m, "
-                             "orientation_gate_chord > 0")
+        if self.cold_start_iterations < 1:
+            raise ValueError("cold_start_iterations must be >= 1")
+        if self.orientation_price is not None and not self.orientation_price >= 0:
+            raise ValueError("orientation_price must be >= 0 or null (no bound)")
 
 
 @dataclass
@@ -108,7 +106,6 @@ class Retargeter:
         self._axis_index = (9 * self._axis_finger[:, None] + 3 * np.arange(3)[None, :]
                             + axis_column[:, None])       # into rotations.reshape(-1)
         self._axis_row_weight = np.repeat(2.0 * weights[self._axis_finger], 3)
-        self._axis_wrist_vector = NUM_PAIRS + self._axis_finger     # that finger's tip vector
         self._human_axes = np.zeros((len(self._axis_finger), 3))
         # d(R a)/dq = omega x (R a) = -[R a]x omega: the axes' cross-product matrices, negated,
         # on a block diagonal, times the rows of their fingers' angular Jacobians
@@ -128,7 +125,6 @@ class Retargeter:
         self._filtered: np.ndarray | None = None
         self._damping = _MIN_DAMPING
         self._cold = True
-        self._chord_gate = 1.0 / config.orientation_gate_chord ** 2
         self._frame_gate: np.ndarray | None = None
         self._ungated = False
         span = kinematics.upper - kinematics.lower
@@ -265,16 +261,12 @@ class Retargeter:
                                                           * robot_axes[self._axis_cross_from])
             np.matmul(self._axis_cross, angular.reshape(-1, angular.shape[2])[self._axis_rows],
                       out=self._jacobian[v:])
-            # The gate: the further the fingertip from its position target, and its axes from
-            # the glove's, the less its orientation weighs. Taken at the frame's start point and
-            # held for the frame: re-gating every iteration tripled the iterations per frame.
-            if self._frame_gate is None and self._ungated:  # cold: full weight, see _solve
+            # The gate, set at the frame's start point and held for the frame (re-gating every
+            # iteration tripled the iterations per frame); cold: full weight, see _solve
+            if self._frame_gate is None:
                 self._frame_gate = self._axis_row_weight
-            elif self._frame_gate is None:
-                mismatch = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-                position = distance[self._axis_wrist_vector] / self.config.orientation_gate_m
-                gate = 1.0 / ((1.0 + position ** 2) * (1.0 + self._chord_gate * mismatch ** 2))
-                self._frame_gate = self._axis_row_weight * np.repeat(gate, 3)
+                if not self._ungated and self.config.orientation_price is not None:
+                    self._frame_gate = self._frame_gate * self._price_gate(cost, v, diff)
             self._residual[v:] = diff.ravel()
             self._row_weight[v:] = self._frame_gate
             cost += 0.5 * float(self._frame_gate @ (self._residual[v:] ** 2))
@@ -291,6 +283,19 @@ class Retargeter:
         hess += self._regularizer
         grad += reg * dq
         return cost, hess, grad
+
+    def _price_gate(self, position_cost: float, v: int, diff: np.ndarray) -> float:
+        """The share of the orientation weight the position can afford: at full weight the
+        orientation moves the solution by ``d = -(H_p + H_o)^-1 g_o``, which raises the vector
+        loss by about ``d^T H_p d / 2``; the rise may be ``orientation_price`` of that loss. It
+        grows with the weight squared, so the weight is scaled by the root of the ratio."""
+        vector, axes = self._jacobian[:v], self._jacobian[v:]
+        hess_position = vector.T @ (vector * self._row_weight[:v, None]) + self._regularizer
+        weighted = axes * self._axis_row_weight[:, None]
+        move = np.linalg.solve(hess_position + axes.T @ weighted, -(weighted.T @ diff.ravel()))
+        rise = 0.5 * float(move @ hess_position @ move)
+        budget = self.config.orientation_price * position_cost
+        return 1.0 if rise <= budget else float(np.sqrt(budget / rise))
 
     def _box_step(self, q: np.ndarray, hess: np.ndarray, grad: np.ndarray, damping: float
                   ) -> np.ndarray:
