@@ -40,7 +40,8 @@ retarget:
   low_pass_alpha: null         # in (0, 1]: y += alpha (q - y) on the output; null = off
   max_iterations: 8            # Levenberg-Marquardt iterations per frame (warm-started)
   max_solve_time_s: 0.003      # per hand per frame; the best iterate so far is used after it
-  step_tolerance: 3.0e-3       # rad: a smaller step is the last one
+  step_tolerance: 1.0e-2       # rad: a smaller Gauss-Newton step is taken as the last one, unchecked
+                               # (3e-3: 1.8-2.9 linearizations per frame, 1e-2: 1.03-2.3, loss +0.1 %)
   # Orientation never costs the grasp: its weight is scaled down, once per frame, until the rise
   # of the DexPilot vector loss it causes (predicted by the Gauss-Newton model) is at most this
   # share of that loss; null: no bound. At 0.015 the mean fingertip error stays within 8 % of

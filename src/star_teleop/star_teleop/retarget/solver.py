@@ -53,7 +53,7 @@ class RetargetConfig:
     low_pass_alpha: float | None = None
     max_iterations: int = 8
     max_solve_time_s: float = 0.003
-    step_tolerance: float = 3e-3
+    step_tolerance: float = 1e-2
     orientation_price: float | None = 0.015
     cold_start_iterations: int = 60
     cold_start_time_s: float = 0.03
