@@ -76,7 +76,7 @@ def main() -> int:
             with tempfile.TemporaryDirectory() as tmp:
                 t0 = time.monotonic()
                 report = collect(Path(tmp) / "demos", task=task, episodes=len(seeds), seed=start,
-                                 render_size=args.render_size, keep_failed=True,
+                                 render_size=args.render_size, keep="all",
                                  realtime=mode == "realtime", lockstep=mode != "free", log=print)
                 entry[mode] = [e["sequence"] for e in report["episodes"]]
                 entry[f"{mode}_sim_s"] = float(np.mean([e["sim_s"] for e in report["episodes"]]))

@@ -106,7 +106,7 @@ def ship(out: Path, result: dict, table: str) -> Path:
     target = ship_checkpoint(out / "run" / "checkpoints" / "last",
                              config_dir() / "policies" / "default", readme)
     keys = ("tasks", "train_seeds", "eval_seeds", "recipe", "ablation", "disturbed",
-            "render_size", "train_steps", "final_flow_loss", "trial_s", "per_task")
+            "successful_only", "render_size", "train_steps", "final_flow_loss", "trial_s", "per_task")
     (target / "learn.json").write_text(json.dumps({k: result[k] for k in keys}, indent=1) + "\n",
                                        encoding="utf-8")
     return target
@@ -129,6 +129,9 @@ def main() -> int:
     parser.add_argument("--disturb", action="store_true",
                         help="star-collect --disturb: demonstrations recovering from the sim's "
                              "tracking disturbances (DART)")
+    parser.add_argument("--successful-only", action="store_true",
+                        help="star-collect --successful-only: train on the successful "
+                             "demonstrations only (default: every one that completed a subtask)")
     parser.add_argument("--budget-min", type=float, default=90.0, help="the whole run's budget")
     parser.add_argument("--out", type=Path, default=Path("out/bench/learn"))
     parser.add_argument("--mask-tactile", action="store_true",
@@ -151,7 +154,7 @@ def main() -> int:
     result: dict = {"tasks": tasks, "train_seeds": [0, args.episodes - 1],
                     "eval_seeds": [args.eval_seed, args.eval_seed + args.eval_episodes - 1],
                     "recipe": args.recipe, "ablation": args.ablation, "disturbed": args.disturb,
-                    "render_size": args.render_size}
+                    "successful_only": args.successful_only, "render_size": args.render_size}
     variants = [("", [])] + ([(" tactile masked", ["--mask-tactile"])] if args.mask_tactile else [])
     eval_estimate = len(variants) * len(tasks) * args.eval_episodes * EVAL_S_PER_TRIAL
 
@@ -160,7 +163,8 @@ def main() -> int:
         result["collect_wall_s"] = run_logged(
             ["star-collect", "--output", str(out / "collect"), "--task", ",".join(tasks),
              "--episodes", str(args.episodes), "--seed", "0", "--fast",
-             "--render-size", str(args.render_size), *(["--disturb"] if args.disturb else [])],
+             "--render-size", str(args.render_size), *(["--disturb"] if args.disturb else []),
+             *(["--successful-only"] if args.successful_only else [])],
             out / "collect.log", "learn", progress)
     sources = args.data or [out / "collect"]
     dataset = merged_dataset(sources, out, "learn")

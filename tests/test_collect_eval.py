@@ -3,6 +3,7 @@ collection pipeline (sim -> expert -> recorder -> export) and SR/TCR from real e
 import dataclasses
 import json
 import threading
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ from rclpy.parameter import Parameter
 from policy_fixtures import tiny_checkpoint
 from star_msgs_py.contract import SIDES, hand_joint_names
 from star_msgs_py.vectors import EE_SLICES, HAND_SLICES, RobotVector, pack
-from star_policy.collect import collect
+from star_policy.collect import KEEP, collect
 from star_policy.evaluation import cli as eval_cli
 from star_policy.evaluation.metrics import summarize
 from star_policy.evaluation.runner import TrialRunner
@@ -38,7 +39,7 @@ def test_expert_plan_puts_all_four_objects_in_the_trash_can():
 
 
 def test_collect_records_and_exports_expert_episodes(tmp_path):
-    report = collect(tmp_path, task=TASK, episodes=1, seed=0, render_size=64, keep_failed=True,
+    report = collect(tmp_path, task=TASK, episodes=1, seed=0, render_size=64, keep="all",
                      log=lambda _: None)
     episode = report["episodes"][0]
     assert episode["kept"] and episode["sequence"] == "11111111" and episode["sim_s"] > 15.0
@@ -146,3 +147,14 @@ def test_an_episode_that_fails_to_export_is_left_out_and_the_others_go_in(tmp_pa
     assert len(lines) == 1 and str(cut) in lines[0]
     with pytest.raises(RuntimeError, match="none of the kept episodes"):
         export_kept(entries[:1], tmp_path / "empty", lines.append)
+
+
+def test_collect_keeps_episodes_by_their_final_status():
+    partial = SimpleNamespace(completed=[True, False, False], success=False)
+    none = SimpleNamespace(completed=[False, False, False], success=False)
+    done = SimpleNamespace(completed=[True, True, True], success=True)
+    assert [KEEP["progress"](s) for s in (none, partial, done)] == [False, True, True]
+    assert [KEEP["success"](s) for s in (none, partial, done)] == [False, False, True]
+    assert [KEEP["all"](s) for s in (none, partial, done)] == [True, True, True]
+    with pytest.raises(ValueError, match="keep must be one of"):
+        collect("/nonexistent", task="earbud_flipping", episodes=1, keep="some")

@@ -6,7 +6,8 @@ recorded to MCAP while the expert plays it, and the kept episodes are exported t
 HDF5 training dataset (``star-export``'s code). The sim runs in lockstep with the expert by
 default (``--no-lockstep``: free), so a demonstration is the same on any CPU. Several tasks (``--task a,b`` or ``all``) make
 one multi-task dataset. As an operator would, it discards (recorder ``discard_episode``) the
-episodes in which the expert completed no subtask, unless ``--keep-failed``. Prints and writes
+episodes in which the expert completed no subtask, unless ``--keep-failed`` (``--successful-only``:
+every episode that did not complete them all). Prints and writes
 (``collect.json``) every episode's subtask sequence, so what the demonstrations achieve is on
 record. The output directory must be new, empty or a previous output of star-collect (which
 ``--overwrite`` replaces): nothing else is ever deleted.
@@ -38,6 +39,10 @@ from star_msgs_py.runtime import claim_domain_id, force_localhost_discovery
 from .simulation import SIM_TIME, SimSession, call, wait_for
 
 REPORT = "collect.json"
+KEEP = {"all": lambda status: True,                          # --keep-failed
+        "progress": lambda status: any(status.completed),    # an operator's default
+        "success": lambda status: status.success}            # --successful-only
+"""Which recorded episodes a collection keeps, by the sim's final episode status."""
 
 
 def task_list(spec: str) -> list[str]:
@@ -77,11 +82,11 @@ def refused_at(expert, episode_start_ns: int) -> bool:
 
 
 def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, seed: int = 0,
-            render_size: int = 224, keep_failed: bool = False, realtime: bool = True,
+            render_size: int = 224, keep: str = "progress", realtime: bool = True,
             lockstep: bool = True, variation_seed: int = 0, variation_scale: float | None = None,
             disturb: bool = False, overwrite: bool = False, timeout_s: float = 300.0, log=print) -> dict:
     """Record ``episodes`` expert episodes of each task (seeds ``seed``, ``seed + 1``, ...) and
-    export the kept ones into one dataset; returns the report (also written to
+    export the kept ones (``keep``: :data:`KEEP`) into one dataset; returns the report (also written to
     ``<output>/collect.json``). ``variation_scale`` scales the demonstrations' own variation
     (default: config/experts/variation.yaml; 0: the nominal plan). ``disturb``: the sim's
     tracking disturbances, seeded by ``variation_seed`` (:mod:`star_sim_bridge.disturbance`)."""
@@ -90,6 +95,8 @@ def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, see
 
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
+    if keep not in KEEP:
+        raise ValueError(f"keep must be one of {sorted(KEEP)}, got {keep!r}")
     tasks = [task] if isinstance(task, str) else list(task)
     output = Path(output)
     prepare_output(output, overwrite)
@@ -117,7 +124,7 @@ def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, see
             wall = time.monotonic()
             try:
                 entry = _record_episode(session, expert, recorder, clients, trigger, name,
-                                        seed + k, keep_failed, timeout_s)
+                                        seed + k, keep, timeout_s)
             except (RuntimeError, TimeoutError) as exc:   # this episode is lost, not the run
                 _discard_quietly(clients["recorder/discard"], trigger, timeout_s)
                 entry = {"task": name, "seed": seed + k, "mcap": None, "kept": False,
@@ -134,8 +141,8 @@ def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, see
     dataset = output / "dataset"
     try:
         if not any(e["kept"] for e in report["episodes"]):
-            raise RuntimeError(f"no episode to export: in all {total} the expert completed no "
-                               "subtask or the episode failed")
+            raise RuntimeError(f"no episode to export: all {total} were discarded (keep={keep!r}) "
+                               "or failed")
         index = export_kept(report["episodes"], dataset, log)
         report["dataset"] = str(dataset)
         report["frames"] = index["frames"]
@@ -146,7 +153,7 @@ def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, see
 
 
 def _record_episode(session: SimSession, expert, recorder, clients: dict, trigger, task: str,
-                    seed: int, keep_failed: bool, timeout_s: float) -> dict:
+                    seed: int, keep: str, timeout_s: float) -> dict:
     """Reset to ``task``/``seed``, record the expert's episode, keep or discard it; its entry.
     ``clients``: the recorder's Trigger service clients (``trigger`` their type) by key."""
     recorder.set_parameters([Parameter("task", value=task)])
@@ -162,12 +169,12 @@ def _record_episode(session: SimSession, expert, recorder, clients: dict, trigge
     start_ns = session.now_ns()
     wait_for(lambda: not expert.executing.is_set(), timeout_s, "the expert's episode")
     status = session.status
-    keep = keep_failed or any(status.completed)
-    end = "recorder/stop" if keep else "recorder/discard"
+    kept = KEEP[keep](status)
+    end = "recorder/stop" if kept else "recorder/discard"
     stopped = call(clients[end].call_async(trigger.Request()), timeout_s, end)
     if not stopped.success:
         raise RuntimeError(f"{end} failed: {stopped.message}")
-    return {"task": task, "seed": seed, "mcap": started.message if keep else None, "kept": keep,
+    return {"task": task, "seed": seed, "mcap": started.message if kept else None, "kept": kept,
             "sequence": status.sequence, "task_completion_rate": status.task_completion_rate,
             "success": status.success, "sim_s": round((session.now_ns() - start_ns) / 1e9, 2)}
 
@@ -218,8 +225,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="scale of that variation (default: config/experts/variation.yaml; "
                              "0: every demonstration of a scene follows the nominal plan)")
     parser.add_argument("--render-size", type=int, default=224, help="camera images, square")
-    parser.add_argument("--keep-failed", action="store_true",
-                        help="keep episodes in which the expert completed no subtask")
+    kept = parser.add_mutually_exclusive_group()
+    kept.add_argument("--keep-failed", action="store_const", dest="keep", const="all",
+                      default="progress",
+                      help="keep episodes in which the expert completed no subtask")
+    kept.add_argument("--successful-only", action="store_const", dest="keep", const="success",
+                      help="keep only the episodes in which the expert completed every subtask")
     parser.add_argument("--fast", action="store_true",
                         help="run the sim as fast as the CPU allows (default: real time)")
     parser.add_argument("--disturb", action="store_true",
@@ -242,7 +253,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     force_localhost_discovery()
     claim_domain_id()
     report = collect(args.output, task=tasks, episodes=args.episodes, seed=args.seed,
-                     render_size=args.render_size, keep_failed=args.keep_failed,
+                     render_size=args.render_size, keep=args.keep,
                      realtime=not args.fast, lockstep=not args.no_lockstep,
                      variation_seed=args.variation_seed, variation_scale=args.variation_scale,
                      disturb=args.disturb, overwrite=True)
