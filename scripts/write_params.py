@@ -89,6 +89,7 @@ DESCRIPTIONS: dict[str, dict[str, str]] = {
         "rate_hz": "command rate",
         "hold_s": "hold the final pose this long after a plan ends",
         "variation_seed": "seed of the per-episode variation of the scripted motions",
+        "variation_scale": "scale of that variation (config/experts/variation.yaml; 0: the nominal plan)",
         "lockstep.enabled": "act on the episode's tick grid as the sim reaches each tick",
     },
 }

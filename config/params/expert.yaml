@@ -19,4 +19,5 @@ star_expert:
     topics.right_hand.tactile: /right_hand/tactile   # topic of contract stream right_hand.tactile
     topics.sim.objects: /sim/object_poses            # topic of contract stream sim.objects
     use_sim_time: false                              # follow /clock (sim time) instead of the wall clock
+    variation_scale: 1.0                             # scale of that variation (config/experts/variation.yaml; 0: the nominal plan)
     variation_seed: 0                                # seed of the per-episode variation of the scripted motions
