@@ -156,7 +156,7 @@ class Retargeter:
             self._human_axes[:] = tip_rotations.reshape(-1)[self._axis_index]
         targets, weights = self.dexpilot.update(tip_positions)
         q = self._solve(targets, weights / NUM_VECTORS, use_orientation, start)
-        self.report.jumped = tuple(FINGERS[i] for i in np.flatnonzero(held))
+        self.report.jumped = tuple(FINGERS[i] for i in np.flatnonzero(held)) if held.any() else ()
         self.report.largest_jump_m = self.glitches.largest_jump_m
         self._q_before, self.q = self.q, q
         self._cold = False
@@ -292,7 +292,7 @@ class Retargeter:
         vector, axes = self._jacobian[:v], self._jacobian[v:]
         hess_position = vector.T @ (vector * self._row_weight[:v, None]) + self._regularizer
         weighted = axes * self._axis_row_weight[:, None]
-        move = np.linalg.solve(hess_position + axes.T @ weighted, -(weighted.T @ diff.ravel()))
+        move = eigenpy.LLT(hess_position + axes.T @ weighted).solve(-(weighted.T @ diff.ravel()))
         rise = 0.5 * float(move @ hess_position @ move)
         budget = self.config.orientation_price * position_cost
         return 1.0 if rise <= budget else float(np.sqrt(budget / rise))
