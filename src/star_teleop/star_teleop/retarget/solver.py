@@ -263,39 +263,46 @@ class Retargeter:
                       out=self._jacobian[v:])
             # The gate, set at the frame's start point and held for the frame (re-gating every
             # iteration tripled the iterations per frame); cold: full weight, see _solve
-            if self._frame_gate is None:
+            gating = self._frame_gate is None
+            if gating:
                 self._frame_gate = self._axis_row_weight
-                if not self._ungated and self.config.orientation_price is not None:
-                    self._frame_gate = self._frame_gate * self._price_gate(cost, v, diff)
+                gating = not self._ungated and self.config.orientation_price is not None
             self._residual[v:] = diff.ravel()
             self._row_weight[v:] = self._frame_gate
-            cost += 0.5 * float(self._frame_gate @ (self._residual[v:] ** 2))
             rows = slice(None)
         else:
-            rows = slice(0, v)
+            gating, rows = False, slice(0, v)
         # Gauss-Newton on every residual at once (Huber by its IRLS weights)
         jacobian, weighted = self._jacobian[rows], self._jacobian[rows] * self._row_weight[rows, None]
-        hess = jacobian.T @ weighted
+        hess = jacobian.T @ weighted + self._regularizer
         grad = weighted.T @ self._residual[rows]
-        reg = 2.0 * self.config.temporal_weight
+        if gating:
+            hess, grad = self._price_gate(cost, hess, grad, v, weighted[v:])
+        if use_orientation:
+            cost += 0.5 * float(self._frame_gate @ (self._residual[v:] ** 2))
         dq = q - q_prev
+        reg = 2.0 * self.config.temporal_weight
         cost += 0.5 * reg * float(dq @ dq)
-        hess += self._regularizer
         grad += reg * dq
         return cost, hess, grad
 
-    def _price_gate(self, position_cost: float, v: int, diff: np.ndarray) -> float:
-        """The share of the orientation weight the position can afford: at full weight the
-        orientation moves the solution by ``d = -(H_p + H_o)^-1 g_o``, which raises the vector
-        loss by about ``d^T H_p d / 2``; the rise may be ``orientation_price`` of that loss. It
-        grows with the weight squared, so the weight is scaled by the root of the ratio."""
-        vector, axes = self._jacobian[:v], self._jacobian[v:]
-        hess_position = vector.T @ (vector * self._row_weight[:v, None]) + self._regularizer
-        weighted = axes * self._axis_row_weight[:, None]
-        move = eigenpy.LLT(hess_position + axes.T @ weighted).solve(-(weighted.T @ diff.ravel()))
-        rise = 0.5 * float(move @ hess_position @ move)
+    def _price_gate(self, position_cost: float, hess: np.ndarray, grad: np.ndarray, v: int,
+                    weighted_axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Scale the orientation weight (``_frame_gate``) to what the position can afford, and
+        the full-weight ``hess``, ``grad`` with it: the orientation moves the solution by
+        ``d = -H^-1 g_o``, which raises the vector loss by about ``d^T H_p d / 2``
+        (``H_p = H - H_o``); the rise may be ``orientation_price`` of that loss. It grows with
+        the weight squared, so the weight is scaled by the root of the ratio."""
+        axes = self._jacobian[v:]
+        hess_axes, grad_axes = axes.T @ weighted_axes, weighted_axes.T @ self._residual[v:]
+        move = eigenpy.LLT(hess).solve(-grad_axes)
+        rise = 0.5 * float(move @ (hess - hess_axes) @ move)
         budget = self.config.orientation_price * position_cost
-        return 1.0 if rise <= budget else float(np.sqrt(budget / rise))
+        if rise <= budget:
+            return hess, grad
+        scale = float(np.sqrt(budget / rise))
+        self._frame_gate = self._frame_gate * scale
+        return hess - (1.0 - scale) * hess_axes, grad - (1.0 - scale) * grad_axes
 
     def _box_step(self, q: np.ndarray, hess: np.ndarray, grad: np.ndarray, damping: float
                   ) -> np.ndarray:
