@@ -7,8 +7,8 @@ Steps, each through the stack's own commands (subprocesses):
 1. ``star-collect --task T --seed S --episodes 1 --variation-seed v`` for v = 0..N-1: N expert
    demonstrations of the same scene, differing by the expert's seeded per-episode variation
    (timing, approach offsets, grasp points; ``--variation-scale``, 0 for none) and, with
-   ``--disturb``, by the sim's tracking disturbances the expert recovers from; ``star-export`` merges their recordings into one
-   dataset (one variation: that collection's dataset).
+   ``--disturb``, by the sim's tracking disturbances the expert recovers from; ``star-export``
+   merges their recordings into one dataset (one variation: that collection's dataset).
 2. Reference in the same run: ``star-eval --replay DATASET --task T --seed S`` (the recorded
    chunks of the seed's first demonstration through the policy node, lockstep): what a perfect
    policy reaches through the same chunk execution.
@@ -24,8 +24,8 @@ Steps, each through the stack's own commands (subprocesses):
 6. The trials against the demonstrations (``bench/_trajectories.py``): when each hand first
    touched and lifted, and a chart of EE height, hand closure and touch over time.
 
-    python bench/overfit.py [--task earbud_flipping] [--seed 0] [--variations 4] [--variation-scale X]
-                            [--recipe overfit] [--steps N] [--trials 3] [--disturb]
+    python bench/overfit.py [--task earbud_flipping] [--seed 0] [--variations 4]
+                            [--variation-scale X] [--recipe overfit] [--steps N] [--trials 3] [--disturb]
                             [--out out/bench/overfit]
 """
 from __future__ import annotations

@@ -6,8 +6,8 @@ recorded to MCAP while the expert plays it, and the kept episodes are exported t
 HDF5 training dataset (``star-export``'s code). The sim runs in lockstep with the expert by
 default (``--no-lockstep``: free), so a demonstration is the same on any CPU. Several tasks (``--task a,b`` or ``all``) make
 one multi-task dataset. As an operator would, it discards (recorder ``discard_episode``) the
-episodes in which the expert completed no subtask, unless ``--keep-failed`` (``--successful-only``:
-every episode that did not complete them all). Prints and writes
+episodes in which the expert completed no subtask, unless ``--keep-failed``
+(``--successful-only``: every episode that did not complete them all). Prints and writes
 (``collect.json``) every episode's subtask sequence, so what the demonstrations achieve is on
 record. The output directory must be new, empty or a previous output of star-collect (which
 ``--overwrite`` replaces): nothing else is ever deleted.
@@ -84,10 +84,11 @@ def refused_at(expert, episode_start_ns: int) -> bool:
 def collect(output: str | Path, *, task: str | Sequence[str], episodes: int, seed: int = 0,
             render_size: int = 224, keep: str = "progress", realtime: bool = True,
             lockstep: bool = True, variation_seed: int = 0, variation_scale: float | None = None,
-            disturb: bool = False, overwrite: bool = False, timeout_s: float = 300.0, log=print) -> dict:
+            disturb: bool = False, overwrite: bool = False, timeout_s: float = 300.0,
+            log=print) -> dict:
     """Record ``episodes`` expert episodes of each task (seeds ``seed``, ``seed + 1``, ...) and
-    export the kept ones (``keep``: :data:`KEEP`) into one dataset; returns the report (also written to
-    ``<output>/collect.json``). ``variation_scale`` scales the demonstrations' own variation
+    export the kept ones (``keep``: :data:`KEEP`) into one dataset; returns the report (also
+    written to ``<output>/collect.json``). ``variation_scale`` scales the demonstrations' own variation
     (default: config/experts/variation.yaml; 0: the nominal plan). ``disturb``: the sim's
     tracking disturbances, seeded by ``variation_seed`` (:mod:`star_sim_bridge.disturbance`)."""
     from star_sim_bridge.expert_node import ExpertNode
