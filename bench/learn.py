@@ -106,7 +106,8 @@ def ship(out: Path, result: dict, table: str) -> Path:
     target = ship_checkpoint(out / "run" / "checkpoints" / "last",
                              config_dir() / "policies" / "default", readme)
     keys = ("tasks", "train_seeds", "eval_seeds", "recipe", "ablation", "disturbed",
-            "successful_only", "render_size", "train_steps", "final_flow_loss", "trial_s", "per_task")
+            "successful_only", "render_size", "train_steps", "final_flow_loss", "trial_s",
+            "per_task")
     (target / "learn.json").write_text(json.dumps({k: result[k] for k in keys}, indent=1) + "\n",
                                        encoding="utf-8")
     return target

@@ -25,7 +25,8 @@ Steps, each through the stack's own commands (subprocesses):
    touched and lifted, and a chart of EE height, hand closure and touch over time.
 
     python bench/overfit.py [--task earbud_flipping] [--seed 0] [--variations 4]
-                            [--variation-scale X] [--recipe overfit] [--steps N] [--trials 3] [--disturb]
+                            [--variation-scale X] [--recipe overfit] [--steps N] [--trials 3]
+                            [--disturb]
                             [--out out/bench/overfit]
 """
 from __future__ import annotations
