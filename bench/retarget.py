@@ -119,7 +119,7 @@ def run_method(solve, frames, kin: HandKinematics, auto_close: bool) -> dict:
 def solver_benchmark(seconds: float) -> None:
     methods = [("dex-retargeting DexPilot", "dex", False), ("STAR position only", "star", False),
                ("STAR + orientation (default)", "star", True)]
-    rows, summary = [], {}
+    rows, summary, speedups = [], {}, {}
     for auto_close in (False, True):
         for side in SIDES:
             kin, glove = HandKinematics(side), GloveKinematics(side)
@@ -131,6 +131,7 @@ def solver_benchmark(seconds: float) -> None:
                     if kind == "dex":            # the reference on these very frames
                         dex_median = median(result["times"])
                     key = (auto_close, label)
+                    speedups[(auto_close, side, motion, label)] = dex_median / median(result["times"])
                     for name, values in result.items():
                         summary.setdefault(key, {}).setdefault(name, []).extend(values)
                     if side == "right":
@@ -144,6 +145,13 @@ def solver_benchmark(seconds: float) -> None:
                 "recording at 30 Hz (per frame); speed-up vs dex-retargeting on the same frames",
                 ["auto-close", "motion", "method", "median ms", "p99 ms", "loss x1e3",
                  "pos err mm", "thumb err deg", "pinch gap mm", "max step rad", "speed-up"], rows)
+    print_table("Speed-up vs dex-retargeting per motion and hand, auto-close off (median per frame, "
+                "the same frames)",
+                ["hand", "motion", *(label for label, kind, _ in methods if kind == "star")],
+                [[side, motion, *(speedups[(False, side, motion, label)]
+                                  for label, kind, _ in methods if kind == "star")]
+                 for (auto_close, side, motion, label) in speedups
+                 if not auto_close and label == methods[0][0]])
     totals = []
     for auto_close in (False, True):
         dex = summary[(auto_close, methods[0][0])]
