@@ -61,13 +61,14 @@ class GlitchFilter:
             return positions, rotations, np.zeros(len(positions), dtype=bool)
         cfg = self.config
         step = positions - self._positions
-        jump = np.sqrt(np.einsum("ij,ij->i", step, step))    # (einsum: norm is slow at n=5)
-        far = jump > cfg.max_jump_m
+        jump_sq = np.einsum("ij,ij->i", step, step)           # (einsum: norm is slow at n=5)
+        far = jump_sq > cfg.max_jump_m ** 2
         if not far.any():                                     # the common case: all taken
             self._positions[:], self._candidate[:], self._held[:] = positions, positions, 0
             if rotations is not None:
                 self._rotations = rotations.copy()
             return self._positions.copy(), rotations, far
+        jump = np.sqrt(jump_sq)
         since = positions - self._candidate
         confirmed = np.einsum("ij,ij->i", since, since) <= cfg.max_jump_m ** 2
         held = far & ~confirmed & (self._held < cfg.max_held_frames)
