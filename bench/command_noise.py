@@ -1,0 +1,102 @@
+"""How much command error a task's demonstrations tolerate: each episode of an exported sim
+dataset is played back open loop (its recorded absolute targets, ROS-free against the simulator,
+the scene rebuilt from the episode's seed) with a random offset held for each 10-step chunk, as a
+policy replanning every 10 steps would add it: on the EE positions (mm, every arm) or on the hand
+joint targets (rad, every joint), and the episode's status decides. The reference in the same run
+is the playback without offsets, which must reach every episode's recorded subtask sequence.
+
+A policy that cannot see what the expert saw (the earbud's pose: the expert's roll is closed on
+it) is at best this playback plus its own errors, so this bounds what the single-seed overfit
+check (bench/overfit.py) can reach for a given closed-loop error.
+
+    python bench/command_noise.py --dataset out/bench/overfit/dataset [--trials 3]
+                                  [--ee-mm 0.6,1,2] [--hand-rad 0.005,0.01]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import print_table  # noqa: E402
+
+from star_msgs_py.contract import CONTROL_RATE_HZ, SIDES  # noqa: E402
+from star_msgs_py.vectors import EE_SLICES, HAND_SLICES  # noqa: E402
+from star_policy.evaluation.metrics import wilson_interval  # noqa: E402
+from star_sim_bridge.config import SimConfig  # noqa: E402
+from star_sim_bridge.expert.rollout import rollout  # noqa: E402
+from star_sim_bridge.simulator import Simulation  # noqa: E402
+from star_teleop.dataset import layout  # noqa: E402
+from star_teleop.dataset.reader import episode_paths  # noqa: E402
+
+REPLAN_STEPS = 10
+
+
+def episode(path: Path) -> tuple[str, int, np.ndarray, np.ndarray, str]:
+    """(task, seed, frame times s since the episode start, absolute actions (T, 64), sequence)."""
+    with h5py.File(path, "r") as h5:
+        times = (h5[layout.TIMESTAMPS][:] - int(h5.attrs["episode_start_ns"])) / 1e9
+        return (str(h5.attrs["sim_task"]), int(h5.attrs["seed"]), times, h5[layout.ACTION][:],
+                str(h5.attrs["subtask_sequence"]))
+
+
+def play(task: str, seed: int, times: np.ndarray, actions: np.ndarray, kind: str, size: float,
+         rng: np.random.Generator) -> str:
+    """Subtask sequence of the actions played open loop with a held offset of ``size`` per chunk
+    on ``kind`` ("ee": EE positions, m; "hand": hand joints, rad)."""
+    sim = Simulation(SimConfig.load(None, task=task, seed=seed, realtime=False,
+                                    render={"width": 64, "height": 64}))
+    columns = np.concatenate([np.arange(EE_SLICES[s].start, EE_SLICES[s].start + 3) if kind == "ee"
+                              else np.arange(HAND_SLICES[s].start, HAND_SLICES[s].stop)
+                              for s in SIDES])
+    offsets = rng.normal(0.0, size, (len(actions) // REPLAN_STEPS + 1, len(columns)))
+
+    def act(obs) -> np.ndarray:
+        k = max(int(np.searchsorted(times, obs.time_s + 1e-6, side="right")) - 1, 0)
+        command = actions[k].copy()
+        command[columns] += offsets[k // REPLAN_STEPS]
+        return command
+
+    return rollout(sim, act, float(times[-1]) + 1.0).sequence
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--dataset", type=Path, required=True, help="an exported sim dataset")
+    parser.add_argument("--trials", type=int, default=3, help="noise seeds per episode and level")
+    parser.add_argument("--ee-mm", default="0.6,1,2", help="EE offset standard deviations, mm")
+    parser.add_argument("--hand-rad", default="0.005,0.01", help="hand joint offsets, rad")
+    args = parser.parse_args()
+    episodes = [episode(p) for p in episode_paths(args.dataset)]
+    if not episodes:
+        sys.exit(f"no episodes in {args.dataset}")
+    levels = [("none", "ee", 0.0, 1)]
+    levels += [(f"EE {v} mm", "ee", float(v) * 1e-3, args.trials) for v in args.ee_mm.split(",") if v]
+    levels += [(f"hand {v} rad", "hand", float(v), args.trials)
+               for v in args.hand_rad.split(",") if v]
+    rows = []
+    for label, kind, size, trials in levels:
+        outcomes = []
+        for n, (task, seed, times, actions, recorded) in enumerate(episodes):
+            for t in range(trials):
+                sequence = play(task, seed, times, actions, kind, size,
+                                np.random.default_rng([n, t]))
+                outcomes.append((sequence, recorded))
+        wins = sum(set(s) == {"1"} for s, _ in outcomes)
+        same = sum(s == r for s, r in outcomes)
+        low, high = wilson_interval(wins, len(outcomes))
+        rows.append([label, f"{wins}/{len(outcomes)} [{low:.2f}, {high:.2f}]",
+                     f"{same}/{len(outcomes)}", " ".join(s for s, _ in outcomes[:12])])
+        print(f"[command-noise] {label}: {rows[-1][1]}", flush=True)
+    print_table(f"Open-loop playback of {len(episodes)} demonstrations of {args.dataset} with a "
+                f"random offset held per {REPLAN_STEPS}-step chunk (ROS-free, {CONTROL_RATE_HZ:g} Hz)",
+                ["offset (std)", "success", "recorded sequence", "sequences (first 12)"], rows)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
