@@ -18,7 +18,6 @@ import argparse
 import sys
 from pathlib import Path
 
-import h5py
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -26,42 +25,35 @@ from _common import print_table  # noqa: E402
 
 from star_msgs_py.contract import CONTROL_RATE_HZ, SIDES  # noqa: E402
 from star_msgs_py.vectors import EE_SLICES, HAND_SLICES  # noqa: E402
+from star_policy.control.replay import ReplayEpisode, read_replay_episode  # noqa: E402
 from star_policy.evaluation.metrics import wilson_interval  # noqa: E402
 from star_sim_bridge.config import SimConfig  # noqa: E402
 from star_sim_bridge.expert.rollout import rollout  # noqa: E402
 from star_sim_bridge.simulator import Simulation  # noqa: E402
-from star_teleop.dataset import layout  # noqa: E402
 from star_teleop.dataset.reader import episode_paths  # noqa: E402
 
 REPLAN_STEPS = 10
 
 
-def episode(path: Path) -> tuple[str, int, np.ndarray, np.ndarray, str]:
-    """(task, seed, frame times s since the episode start, absolute actions (T, 64), sequence)."""
-    with h5py.File(path, "r") as h5:
-        times = (h5[layout.TIMESTAMPS][:] - int(h5.attrs["episode_start_ns"])) / 1e9
-        return (str(h5.attrs["sim_task"]), int(h5.attrs["seed"]), times, h5[layout.ACTION][:],
-                str(h5.attrs["subtask_sequence"]))
-
-
-def play(task: str, seed: int, times: np.ndarray, actions: np.ndarray, kind: str, size: float,
-         rng: np.random.Generator) -> str:
-    """Subtask sequence of the actions played open loop with a held offset of ``size`` per chunk
-    on ``kind`` ("ee": EE positions, m; "hand": hand joints, rad)."""
-    sim = Simulation(SimConfig.load(None, task=task, seed=seed, realtime=False,
-                                    render={"width": 64, "height": 64}))
+def play(episode: ReplayEpisode, kind: str, size: float, rng: np.random.Generator) -> str:
+    """Subtask sequence of the episode's actions played open loop with a held offset of ``size``
+    per chunk on ``kind`` ("ee": EE positions, m; "hand": hand joints, rad); each observation
+    gets the frame the replay policy would give it (``ReplayEpisode.frame_of``)."""
+    sim = Simulation(SimConfig.load(None, task=episode.origin.sim_task, seed=episode.origin.seed,
+                                    realtime=False, render={"width": 64, "height": 64}))
     columns = np.concatenate([np.arange(EE_SLICES[s].start, EE_SLICES[s].start + 3) if kind == "ee"
                               else np.arange(HAND_SLICES[s].start, HAND_SLICES[s].stop)
                               for s in SIDES])
+    actions = episode.action
     offsets = rng.normal(0.0, size, (len(actions) // REPLAN_STEPS + 1, len(columns)))
 
     def act(obs) -> np.ndarray:
-        k = max(int(np.searchsorted(times, obs.time_s + 1e-6, side="right")) - 1, 0)
+        k = episode.frame_of(int(round(obs.time_s * 1e9)))
         command = actions[k].copy()
         command[columns] += offsets[k // REPLAN_STEPS]
         return command
 
-    return rollout(sim, act, float(times[-1]) + 1.0).sequence
+    return rollout(sim, act, episode.end_s + 1.0).sequence
 
 
 def main() -> int:
@@ -71,7 +63,7 @@ def main() -> int:
     parser.add_argument("--ee-mm", default="0.6,1,2", help="EE offset standard deviations, mm")
     parser.add_argument("--hand-rad", default="0.005,0.01", help="hand joint offsets, rad")
     args = parser.parse_args()
-    episodes = [episode(p) for p in episode_paths(args.dataset)]
+    episodes = [e for e in map(read_replay_episode, episode_paths(args.dataset)) if e is not None]
     if not episodes:
         sys.exit(f"no episodes in {args.dataset}")
     levels = [("none", "ee", 0.0, 1)]
@@ -81,11 +73,10 @@ def main() -> int:
     rows = []
     for label, kind, size, trials in levels:
         outcomes = []
-        for n, (task, seed, times, actions, recorded) in enumerate(episodes):
+        for n, episode in enumerate(episodes):
             for t in range(trials):
-                sequence = play(task, seed, times, actions, kind, size,
-                                np.random.default_rng([n, t]))
-                outcomes.append((sequence, recorded))
+                sequence = play(episode, kind, size, np.random.default_rng([n, t]))
+                outcomes.append((sequence, episode.origin.subtask_sequence))
         wins = sum(set(s) == {"1"} for s, _ in outcomes)
         same = sum(s == r for s, r in outcomes)
         low, high = wilson_interval(wins, len(outcomes))

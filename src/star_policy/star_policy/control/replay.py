@@ -57,17 +57,24 @@ class ReplayEpisode:
         return float(self.elapsed_ns[-1]) / 1e9
 
 
+def read_replay_episode(path: str | Path) -> ReplayEpisode | None:
+    """One exported episode file as a ReplayEpisode; None if it is not of a sim episode."""
+    with open_episode(path) as h5:
+        origin = SimOrigin.from_attributes(h5.attrs)
+        if origin is None:
+            return None
+        ticks = h5[layout.TIMESTAMPS][:].astype(np.int64)
+        return ReplayEpisode(Path(path).stem, origin, ticks - origin.episode_start_ns,
+                             h5[layout.ACTION][:])
+
+
 def load_replay_episodes(dataset_dir: str | Path) -> dict[tuple[str, int], ReplayEpisode]:
     """The dataset's sim episodes by (task, seed); the first by file name where a seed repeats."""
     episodes: dict[tuple[str, int], ReplayEpisode] = {}
     for path in episode_paths(dataset_dir):
-        with open_episode(path) as h5:
-            origin = SimOrigin.from_attributes(h5.attrs)
-            if origin is None or (origin.sim_task, origin.seed) in episodes:
-                continue
-            ticks = h5[layout.TIMESTAMPS][:].astype(np.int64)
-            episodes[(origin.sim_task, origin.seed)] = ReplayEpisode(
-                path.stem, origin, ticks - origin.episode_start_ns, h5[layout.ACTION][:])
+        episode = read_replay_episode(path)
+        if episode is not None:
+            episodes.setdefault((episode.origin.sim_task, episode.origin.seed), episode)
     if not episodes:
         raise ReplayError(f"{dataset_dir} has no sim episodes (episode files with a seed: "
                           "recordings of /star/episode_status, exported by star-export)")
