@@ -3,7 +3,9 @@ dataset is played back open loop (its recorded absolute targets, ROS-free agains
 the scene rebuilt from the episode's seed) with a random offset held for each 10-step chunk, as a
 policy replanning every 10 steps would add it: on the EE positions (mm, every arm) or on the hand
 joint targets (rad, every joint), and the episode's status decides. The reference in the same run
-is the playback without offsets, which must reach every episode's recorded subtask sequence.
+is the playback without offsets, which should reach every episode's recorded subtask sequence
+(demonstrations recorded with ``--disturb`` are played back without the sim's disturbances their
+commands recovered from, so a few may not).
 
 A policy that cannot see what the expert saw (the earbud's pose: the expert's roll is closed on
 it) is at best this playback plus its own errors, so this bounds what the single-seed overfit
