@@ -37,13 +37,16 @@ from star_teleop.dataset.reader import episode_paths  # noqa: E402
 REPLAN_STEPS = 10
 
 
-def play(episode: ReplayEpisode, kind: str, size: float, rng: np.random.Generator) -> str:
+def play(episode: ReplayEpisode, kind: str, size: float, rng: np.random.Generator,
+         axes: str = "xyz") -> str:
     """Subtask sequence of the episode's actions played open loop with a held offset of ``size``
-    per chunk on ``kind`` ("ee": EE positions, m; "hand": hand joints, rad); each observation
-    gets the frame the replay policy would give it (``ReplayEpisode.frame_of``)."""
+    per chunk on ``kind`` ("ee": EE positions along ``axes`` of base_link, m; "hand": hand
+    joints, rad); each observation gets the frame the replay policy would give it
+    (``ReplayEpisode.frame_of``)."""
+    axis_index = ["xyz".index(a) for a in axes]
     sim = Simulation(SimConfig.load(None, task=episode.origin.sim_task, seed=episode.origin.seed,
                                     realtime=False, render={"width": 64, "height": 64}))
-    columns = np.concatenate([np.arange(EE_SLICES[s].start, EE_SLICES[s].start + 3) if kind == "ee"
+    columns = np.concatenate([EE_SLICES[s].start + np.array(axis_index) if kind == "ee"
                               else np.arange(HAND_SLICES[s].start, HAND_SLICES[s].stop)
                               for s in SIDES])
     actions = episode.action
@@ -64,12 +67,16 @@ def main() -> int:
     parser.add_argument("--trials", type=int, default=3, help="noise seeds per episode and level")
     parser.add_argument("--ee-mm", default="0.6,1,2", help="EE offset standard deviations, mm")
     parser.add_argument("--hand-rad", default="0.005,0.01", help="hand joint offsets, rad")
+    parser.add_argument("--ee-axes", default="xyz", help="the base_link axes the EE offsets move "
+                        "along (e.g. z: height only)")
     args = parser.parse_args()
     episodes = [e for e in map(read_replay_episode, episode_paths(args.dataset)) if e is not None]
     if not episodes:
         sys.exit(f"no episodes in {args.dataset}")
     levels = [("none", "ee", 0.0, 1)]
-    levels += [(f"EE {v} mm", "ee", float(v) * 1e-3, args.trials) for v in args.ee_mm.split(",") if v]
+    axes = "" if args.ee_axes == "xyz" else f" ({args.ee_axes})"
+    levels += [(f"EE{axes} {v} mm", "ee", float(v) * 1e-3, args.trials)
+               for v in args.ee_mm.split(",") if v]
     levels += [(f"hand {v} rad", "hand", float(v), args.trials)
                for v in args.hand_rad.split(",") if v]
     rows = []
@@ -77,7 +84,7 @@ def main() -> int:
         outcomes = []
         for n, episode in enumerate(episodes):
             for t in range(trials):
-                sequence = play(episode, kind, size, np.random.default_rng([n, t]))
+                sequence = play(episode, kind, size, np.random.default_rng([n, t]), args.ee_axes)
                 outcomes.append((sequence, episode.origin.subtask_sequence))
         wins = sum(set(s) == {"1"} for s, _ in outcomes)
         same = sum(s == r for s, r in outcomes)

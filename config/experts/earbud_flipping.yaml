@@ -48,6 +48,8 @@ lean_deg: 5                  # roll the way the earbud leans when it leans more 
 roll_default: 1              # else along +cross(axis, up) (1) or against it (-1)
 rolled_deg: 170              # roll until the earbud's top has turned this far, or to this margin
 rolled_margin_deg: 4         # of the most a turn about the axle can tip it (top off its plane)
+overroll_m: 0.003            # then roll on this far (~14 deg): the earbud stays upside down (150 deg
+                             # and more) from a roll ~44 deg short of the planned one to ~16 past it
 flipped_deg: 160             # turned over: done (no further attempt)
 retreat_m: 0.06
 attempts: 3

@@ -69,3 +69,8 @@ actuator:
 
 pad_thickness: 0.002   # tactile pad on the grasping face of each link
 taxel_protrusion: 0.0006   # each taxel is a sphere whose cap stands this far above the pad surface
+# Friction of the taxels' skin: sliding, torsional (m: resisting torque per newton about the contact
+# normal, a soft fingertip's contact patch), rolling. MuJoCo applies the torsional part only to
+# contacts with objects that ask for it (condim 4, e.g. the earbud): held at one taxel per pad, an
+# earbud would otherwise turn freely about the pinch axis under gravity, as no fingertip lets it.
+skin_friction: [1.2, 0.001, 0.001]

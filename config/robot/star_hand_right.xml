@@ -10,229 +10,229 @@
         <geom name="right_palm_geom" type="box" size="0.0125 0.042 0.045" pos="0 0 0.045" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
         <geom name="right_palm_pad" type="box" size="0.001 0.042 0.028" pos="0.0135 0 0.045" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
         <site name="right_taxel_000" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.039 0.0695" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_000_skin" type="sphere" size="0.003" pos="0.0121 0.039 0.0695" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_000_skin" type="sphere" size="0.003" pos="0.0121 0.039 0.0695" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_001" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.033 0.0695" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_001_skin" type="sphere" size="0.003" pos="0.0121 0.033 0.0695" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_001_skin" type="sphere" size="0.003" pos="0.0121 0.033 0.0695" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_002" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.027 0.0695" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_002_skin" type="sphere" size="0.003" pos="0.0121 0.027 0.0695" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_002_skin" type="sphere" size="0.003" pos="0.0121 0.027 0.0695" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_003" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.021 0.0695" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_003_skin" type="sphere" size="0.003" pos="0.0121 0.021 0.0695" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_003_skin" type="sphere" size="0.003" pos="0.0121 0.021 0.0695" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_004" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.015 0.0695" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_004_skin" type="sphere" size="0.003" pos="0.0121 0.015 0.0695" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_004_skin" type="sphere" size="0.003" pos="0.0121 0.015 0.0695" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_005" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.009 0.0695" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_005_skin" type="sphere" size="0.003" pos="0.0121 0.009 0.0695" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_005_skin" type="sphere" size="0.003" pos="0.0121 0.009 0.0695" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_006" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.003 0.0695" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_006_skin" type="sphere" size="0.003" pos="0.0121 0.003 0.0695" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_006_skin" type="sphere" size="0.003" pos="0.0121 0.003 0.0695" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_007" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.003 0.0695" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_007_skin" type="sphere" size="0.003" pos="0.0121 -0.003 0.0695" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_007_skin" type="sphere" size="0.003" pos="0.0121 -0.003 0.0695" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_008" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.009 0.0695" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_008_skin" type="sphere" size="0.003" pos="0.0121 -0.009 0.0695" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_008_skin" type="sphere" size="0.003" pos="0.0121 -0.009 0.0695" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_009" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.015 0.0695" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_009_skin" type="sphere" size="0.003" pos="0.0121 -0.015 0.0695" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_009_skin" type="sphere" size="0.003" pos="0.0121 -0.015 0.0695" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_010" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.021 0.0695" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_010_skin" type="sphere" size="0.003" pos="0.0121 -0.021 0.0695" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_010_skin" type="sphere" size="0.003" pos="0.0121 -0.021 0.0695" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_011" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.027 0.0695" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_011_skin" type="sphere" size="0.003" pos="0.0121 -0.027 0.0695" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_011_skin" type="sphere" size="0.003" pos="0.0121 -0.027 0.0695" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_012" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.033 0.0695" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_012_skin" type="sphere" size="0.003" pos="0.0121 -0.033 0.0695" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_012_skin" type="sphere" size="0.003" pos="0.0121 -0.033 0.0695" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_013" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.039 0.0695" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_013_skin" type="sphere" size="0.003" pos="0.0121 -0.039 0.0695" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_013_skin" type="sphere" size="0.003" pos="0.0121 -0.039 0.0695" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_014" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.039 0.0625" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_014_skin" type="sphere" size="0.003" pos="0.0121 0.039 0.0625" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_014_skin" type="sphere" size="0.003" pos="0.0121 0.039 0.0625" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_015" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.033 0.0625" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_015_skin" type="sphere" size="0.003" pos="0.0121 0.033 0.0625" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_015_skin" type="sphere" size="0.003" pos="0.0121 0.033 0.0625" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_016" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.027 0.0625" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_016_skin" type="sphere" size="0.003" pos="0.0121 0.027 0.0625" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_016_skin" type="sphere" size="0.003" pos="0.0121 0.027 0.0625" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_017" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.021 0.0625" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_017_skin" type="sphere" size="0.003" pos="0.0121 0.021 0.0625" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_017_skin" type="sphere" size="0.003" pos="0.0121 0.021 0.0625" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_018" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.015 0.0625" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_018_skin" type="sphere" size="0.003" pos="0.0121 0.015 0.0625" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_018_skin" type="sphere" size="0.003" pos="0.0121 0.015 0.0625" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_019" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.009 0.0625" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_019_skin" type="sphere" size="0.003" pos="0.0121 0.009 0.0625" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_019_skin" type="sphere" size="0.003" pos="0.0121 0.009 0.0625" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_020" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.003 0.0625" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_020_skin" type="sphere" size="0.003" pos="0.0121 0.003 0.0625" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_020_skin" type="sphere" size="0.003" pos="0.0121 0.003 0.0625" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_021" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.003 0.0625" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_021_skin" type="sphere" size="0.003" pos="0.0121 -0.003 0.0625" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_021_skin" type="sphere" size="0.003" pos="0.0121 -0.003 0.0625" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_022" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.009 0.0625" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_022_skin" type="sphere" size="0.003" pos="0.0121 -0.009 0.0625" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_022_skin" type="sphere" size="0.003" pos="0.0121 -0.009 0.0625" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_023" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.015 0.0625" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_023_skin" type="sphere" size="0.003" pos="0.0121 -0.015 0.0625" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_023_skin" type="sphere" size="0.003" pos="0.0121 -0.015 0.0625" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_024" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.021 0.0625" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_024_skin" type="sphere" size="0.003" pos="0.0121 -0.021 0.0625" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_024_skin" type="sphere" size="0.003" pos="0.0121 -0.021 0.0625" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_025" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.027 0.0625" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_025_skin" type="sphere" size="0.003" pos="0.0121 -0.027 0.0625" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_025_skin" type="sphere" size="0.003" pos="0.0121 -0.027 0.0625" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_026" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.033 0.0625" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_026_skin" type="sphere" size="0.003" pos="0.0121 -0.033 0.0625" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_026_skin" type="sphere" size="0.003" pos="0.0121 -0.033 0.0625" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_027" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.039 0.0625" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_027_skin" type="sphere" size="0.003" pos="0.0121 -0.039 0.0625" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_027_skin" type="sphere" size="0.003" pos="0.0121 -0.039 0.0625" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_028" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.039 0.0555" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_028_skin" type="sphere" size="0.003" pos="0.0121 0.039 0.0555" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_028_skin" type="sphere" size="0.003" pos="0.0121 0.039 0.0555" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_029" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.033 0.0555" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_029_skin" type="sphere" size="0.003" pos="0.0121 0.033 0.0555" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_029_skin" type="sphere" size="0.003" pos="0.0121 0.033 0.0555" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_030" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.027 0.0555" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_030_skin" type="sphere" size="0.003" pos="0.0121 0.027 0.0555" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_030_skin" type="sphere" size="0.003" pos="0.0121 0.027 0.0555" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_031" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.021 0.0555" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_031_skin" type="sphere" size="0.003" pos="0.0121 0.021 0.0555" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_031_skin" type="sphere" size="0.003" pos="0.0121 0.021 0.0555" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_032" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.015 0.0555" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_032_skin" type="sphere" size="0.003" pos="0.0121 0.015 0.0555" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_032_skin" type="sphere" size="0.003" pos="0.0121 0.015 0.0555" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_033" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.009 0.0555" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_033_skin" type="sphere" size="0.003" pos="0.0121 0.009 0.0555" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_033_skin" type="sphere" size="0.003" pos="0.0121 0.009 0.0555" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_034" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.003 0.0555" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_034_skin" type="sphere" size="0.003" pos="0.0121 0.003 0.0555" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_034_skin" type="sphere" size="0.003" pos="0.0121 0.003 0.0555" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_035" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.003 0.0555" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_035_skin" type="sphere" size="0.003" pos="0.0121 -0.003 0.0555" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_035_skin" type="sphere" size="0.003" pos="0.0121 -0.003 0.0555" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_036" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.009 0.0555" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_036_skin" type="sphere" size="0.003" pos="0.0121 -0.009 0.0555" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_036_skin" type="sphere" size="0.003" pos="0.0121 -0.009 0.0555" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_037" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.015 0.0555" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_037_skin" type="sphere" size="0.003" pos="0.0121 -0.015 0.0555" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_037_skin" type="sphere" size="0.003" pos="0.0121 -0.015 0.0555" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_038" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.021 0.0555" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_038_skin" type="sphere" size="0.003" pos="0.0121 -0.021 0.0555" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_038_skin" type="sphere" size="0.003" pos="0.0121 -0.021 0.0555" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_039" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.027 0.0555" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_039_skin" type="sphere" size="0.003" pos="0.0121 -0.027 0.0555" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_039_skin" type="sphere" size="0.003" pos="0.0121 -0.027 0.0555" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_040" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.033 0.0555" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_040_skin" type="sphere" size="0.003" pos="0.0121 -0.033 0.0555" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_040_skin" type="sphere" size="0.003" pos="0.0121 -0.033 0.0555" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_041" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.039 0.0555" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_041_skin" type="sphere" size="0.003" pos="0.0121 -0.039 0.0555" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_041_skin" type="sphere" size="0.003" pos="0.0121 -0.039 0.0555" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_042" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.039 0.0485" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_042_skin" type="sphere" size="0.003" pos="0.0121 0.039 0.0485" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_042_skin" type="sphere" size="0.003" pos="0.0121 0.039 0.0485" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_043" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.033 0.0485" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_043_skin" type="sphere" size="0.003" pos="0.0121 0.033 0.0485" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_043_skin" type="sphere" size="0.003" pos="0.0121 0.033 0.0485" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_044" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.027 0.0485" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_044_skin" type="sphere" size="0.003" pos="0.0121 0.027 0.0485" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_044_skin" type="sphere" size="0.003" pos="0.0121 0.027 0.0485" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_045" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.021 0.0485" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_045_skin" type="sphere" size="0.003" pos="0.0121 0.021 0.0485" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_045_skin" type="sphere" size="0.003" pos="0.0121 0.021 0.0485" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_046" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.015 0.0485" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_046_skin" type="sphere" size="0.003" pos="0.0121 0.015 0.0485" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_046_skin" type="sphere" size="0.003" pos="0.0121 0.015 0.0485" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_047" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.009 0.0485" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_047_skin" type="sphere" size="0.003" pos="0.0121 0.009 0.0485" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_047_skin" type="sphere" size="0.003" pos="0.0121 0.009 0.0485" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_048" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.003 0.0485" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_048_skin" type="sphere" size="0.003" pos="0.0121 0.003 0.0485" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_048_skin" type="sphere" size="0.003" pos="0.0121 0.003 0.0485" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_049" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.003 0.0485" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_049_skin" type="sphere" size="0.003" pos="0.0121 -0.003 0.0485" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_049_skin" type="sphere" size="0.003" pos="0.0121 -0.003 0.0485" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_050" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.009 0.0485" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_050_skin" type="sphere" size="0.003" pos="0.0121 -0.009 0.0485" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_050_skin" type="sphere" size="0.003" pos="0.0121 -0.009 0.0485" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_051" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.015 0.0485" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_051_skin" type="sphere" size="0.003" pos="0.0121 -0.015 0.0485" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_051_skin" type="sphere" size="0.003" pos="0.0121 -0.015 0.0485" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_052" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.021 0.0485" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_052_skin" type="sphere" size="0.003" pos="0.0121 -0.021 0.0485" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_052_skin" type="sphere" size="0.003" pos="0.0121 -0.021 0.0485" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_053" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.027 0.0485" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_053_skin" type="sphere" size="0.003" pos="0.0121 -0.027 0.0485" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_053_skin" type="sphere" size="0.003" pos="0.0121 -0.027 0.0485" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_054" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.033 0.0485" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_054_skin" type="sphere" size="0.003" pos="0.0121 -0.033 0.0485" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_054_skin" type="sphere" size="0.003" pos="0.0121 -0.033 0.0485" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_055" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.039 0.0485" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_055_skin" type="sphere" size="0.003" pos="0.0121 -0.039 0.0485" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_055_skin" type="sphere" size="0.003" pos="0.0121 -0.039 0.0485" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_056" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.039 0.0415" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_056_skin" type="sphere" size="0.003" pos="0.0121 0.039 0.0415" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_056_skin" type="sphere" size="0.003" pos="0.0121 0.039 0.0415" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_057" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.033 0.0415" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_057_skin" type="sphere" size="0.003" pos="0.0121 0.033 0.0415" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_057_skin" type="sphere" size="0.003" pos="0.0121 0.033 0.0415" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_058" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.027 0.0415" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_058_skin" type="sphere" size="0.003" pos="0.0121 0.027 0.0415" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_058_skin" type="sphere" size="0.003" pos="0.0121 0.027 0.0415" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_059" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.021 0.0415" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_059_skin" type="sphere" size="0.003" pos="0.0121 0.021 0.0415" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_059_skin" type="sphere" size="0.003" pos="0.0121 0.021 0.0415" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_060" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.015 0.0415" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_060_skin" type="sphere" size="0.003" pos="0.0121 0.015 0.0415" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_060_skin" type="sphere" size="0.003" pos="0.0121 0.015 0.0415" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_061" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.009 0.0415" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_061_skin" type="sphere" size="0.003" pos="0.0121 0.009 0.0415" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_061_skin" type="sphere" size="0.003" pos="0.0121 0.009 0.0415" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_062" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.003 0.0415" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_062_skin" type="sphere" size="0.003" pos="0.0121 0.003 0.0415" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_062_skin" type="sphere" size="0.003" pos="0.0121 0.003 0.0415" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_063" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.003 0.0415" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_063_skin" type="sphere" size="0.003" pos="0.0121 -0.003 0.0415" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_063_skin" type="sphere" size="0.003" pos="0.0121 -0.003 0.0415" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_064" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.009 0.0415" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_064_skin" type="sphere" size="0.003" pos="0.0121 -0.009 0.0415" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_064_skin" type="sphere" size="0.003" pos="0.0121 -0.009 0.0415" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_065" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.015 0.0415" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_065_skin" type="sphere" size="0.003" pos="0.0121 -0.015 0.0415" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_065_skin" type="sphere" size="0.003" pos="0.0121 -0.015 0.0415" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_066" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.021 0.0415" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_066_skin" type="sphere" size="0.003" pos="0.0121 -0.021 0.0415" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_066_skin" type="sphere" size="0.003" pos="0.0121 -0.021 0.0415" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_067" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.027 0.0415" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_067_skin" type="sphere" size="0.003" pos="0.0121 -0.027 0.0415" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_067_skin" type="sphere" size="0.003" pos="0.0121 -0.027 0.0415" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_068" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.033 0.0415" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_068_skin" type="sphere" size="0.003" pos="0.0121 -0.033 0.0415" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_068_skin" type="sphere" size="0.003" pos="0.0121 -0.033 0.0415" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_069" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.039 0.0415" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_069_skin" type="sphere" size="0.003" pos="0.0121 -0.039 0.0415" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_069_skin" type="sphere" size="0.003" pos="0.0121 -0.039 0.0415" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_070" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.039 0.0345" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_070_skin" type="sphere" size="0.003" pos="0.0121 0.039 0.0345" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_070_skin" type="sphere" size="0.003" pos="0.0121 0.039 0.0345" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_071" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.033 0.0345" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_071_skin" type="sphere" size="0.003" pos="0.0121 0.033 0.0345" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_071_skin" type="sphere" size="0.003" pos="0.0121 0.033 0.0345" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_072" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.027 0.0345" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_072_skin" type="sphere" size="0.003" pos="0.0121 0.027 0.0345" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_072_skin" type="sphere" size="0.003" pos="0.0121 0.027 0.0345" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_073" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.021 0.0345" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_073_skin" type="sphere" size="0.003" pos="0.0121 0.021 0.0345" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_073_skin" type="sphere" size="0.003" pos="0.0121 0.021 0.0345" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_074" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.015 0.0345" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_074_skin" type="sphere" size="0.003" pos="0.0121 0.015 0.0345" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_074_skin" type="sphere" size="0.003" pos="0.0121 0.015 0.0345" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_075" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.009 0.0345" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_075_skin" type="sphere" size="0.003" pos="0.0121 0.009 0.0345" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_075_skin" type="sphere" size="0.003" pos="0.0121 0.009 0.0345" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_076" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.003 0.0345" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_076_skin" type="sphere" size="0.003" pos="0.0121 0.003 0.0345" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_076_skin" type="sphere" size="0.003" pos="0.0121 0.003 0.0345" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_077" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.003 0.0345" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_077_skin" type="sphere" size="0.003" pos="0.0121 -0.003 0.0345" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_077_skin" type="sphere" size="0.003" pos="0.0121 -0.003 0.0345" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_078" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.009 0.0345" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_078_skin" type="sphere" size="0.003" pos="0.0121 -0.009 0.0345" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_078_skin" type="sphere" size="0.003" pos="0.0121 -0.009 0.0345" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_079" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.015 0.0345" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_079_skin" type="sphere" size="0.003" pos="0.0121 -0.015 0.0345" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_079_skin" type="sphere" size="0.003" pos="0.0121 -0.015 0.0345" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_080" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.021 0.0345" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_080_skin" type="sphere" size="0.003" pos="0.0121 -0.021 0.0345" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_080_skin" type="sphere" size="0.003" pos="0.0121 -0.021 0.0345" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_081" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.027 0.0345" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_081_skin" type="sphere" size="0.003" pos="0.0121 -0.027 0.0345" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_081_skin" type="sphere" size="0.003" pos="0.0121 -0.027 0.0345" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_082" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.033 0.0345" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_082_skin" type="sphere" size="0.003" pos="0.0121 -0.033 0.0345" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_082_skin" type="sphere" size="0.003" pos="0.0121 -0.033 0.0345" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_083" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.039 0.0345" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_083_skin" type="sphere" size="0.003" pos="0.0121 -0.039 0.0345" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_083_skin" type="sphere" size="0.003" pos="0.0121 -0.039 0.0345" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_084" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.039 0.0275" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_084_skin" type="sphere" size="0.003" pos="0.0121 0.039 0.0275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_084_skin" type="sphere" size="0.003" pos="0.0121 0.039 0.0275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_085" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.033 0.0275" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_085_skin" type="sphere" size="0.003" pos="0.0121 0.033 0.0275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_085_skin" type="sphere" size="0.003" pos="0.0121 0.033 0.0275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_086" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.027 0.0275" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_086_skin" type="sphere" size="0.003" pos="0.0121 0.027 0.0275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_086_skin" type="sphere" size="0.003" pos="0.0121 0.027 0.0275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_087" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.021 0.0275" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_087_skin" type="sphere" size="0.003" pos="0.0121 0.021 0.0275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_087_skin" type="sphere" size="0.003" pos="0.0121 0.021 0.0275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_088" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.015 0.0275" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_088_skin" type="sphere" size="0.003" pos="0.0121 0.015 0.0275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_088_skin" type="sphere" size="0.003" pos="0.0121 0.015 0.0275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_089" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.009 0.0275" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_089_skin" type="sphere" size="0.003" pos="0.0121 0.009 0.0275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_089_skin" type="sphere" size="0.003" pos="0.0121 0.009 0.0275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_090" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.003 0.0275" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_090_skin" type="sphere" size="0.003" pos="0.0121 0.003 0.0275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_090_skin" type="sphere" size="0.003" pos="0.0121 0.003 0.0275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_091" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.003 0.0275" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_091_skin" type="sphere" size="0.003" pos="0.0121 -0.003 0.0275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_091_skin" type="sphere" size="0.003" pos="0.0121 -0.003 0.0275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_092" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.009 0.0275" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_092_skin" type="sphere" size="0.003" pos="0.0121 -0.009 0.0275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_092_skin" type="sphere" size="0.003" pos="0.0121 -0.009 0.0275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_093" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.015 0.0275" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_093_skin" type="sphere" size="0.003" pos="0.0121 -0.015 0.0275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_093_skin" type="sphere" size="0.003" pos="0.0121 -0.015 0.0275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_094" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.021 0.0275" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_094_skin" type="sphere" size="0.003" pos="0.0121 -0.021 0.0275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_094_skin" type="sphere" size="0.003" pos="0.0121 -0.021 0.0275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_095" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.027 0.0275" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_095_skin" type="sphere" size="0.003" pos="0.0121 -0.027 0.0275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_095_skin" type="sphere" size="0.003" pos="0.0121 -0.027 0.0275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_096" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.033 0.0275" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_096_skin" type="sphere" size="0.003" pos="0.0121 -0.033 0.0275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_096_skin" type="sphere" size="0.003" pos="0.0121 -0.033 0.0275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_097" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.039 0.0275" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_097_skin" type="sphere" size="0.003" pos="0.0121 -0.039 0.0275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_097_skin" type="sphere" size="0.003" pos="0.0121 -0.039 0.0275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_098" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.039 0.0205" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_098_skin" type="sphere" size="0.003" pos="0.0121 0.039 0.0205" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_098_skin" type="sphere" size="0.003" pos="0.0121 0.039 0.0205" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_099" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.033 0.0205" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_099_skin" type="sphere" size="0.003" pos="0.0121 0.033 0.0205" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_099_skin" type="sphere" size="0.003" pos="0.0121 0.033 0.0205" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_100" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.027 0.0205" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_100_skin" type="sphere" size="0.003" pos="0.0121 0.027 0.0205" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_100_skin" type="sphere" size="0.003" pos="0.0121 0.027 0.0205" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_101" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.021 0.0205" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_101_skin" type="sphere" size="0.003" pos="0.0121 0.021 0.0205" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_101_skin" type="sphere" size="0.003" pos="0.0121 0.021 0.0205" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_102" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.015 0.0205" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_102_skin" type="sphere" size="0.003" pos="0.0121 0.015 0.0205" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_102_skin" type="sphere" size="0.003" pos="0.0121 0.015 0.0205" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_103" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.009 0.0205" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_103_skin" type="sphere" size="0.003" pos="0.0121 0.009 0.0205" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_103_skin" type="sphere" size="0.003" pos="0.0121 0.009 0.0205" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_104" type="box" size="0.002 0.0027 0.00315" pos="0.014 0.003 0.0205" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_104_skin" type="sphere" size="0.003" pos="0.0121 0.003 0.0205" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_104_skin" type="sphere" size="0.003" pos="0.0121 0.003 0.0205" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_105" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.003 0.0205" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_105_skin" type="sphere" size="0.003" pos="0.0121 -0.003 0.0205" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_105_skin" type="sphere" size="0.003" pos="0.0121 -0.003 0.0205" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_106" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.009 0.0205" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_106_skin" type="sphere" size="0.003" pos="0.0121 -0.009 0.0205" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_106_skin" type="sphere" size="0.003" pos="0.0121 -0.009 0.0205" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_107" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.015 0.0205" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_107_skin" type="sphere" size="0.003" pos="0.0121 -0.015 0.0205" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_107_skin" type="sphere" size="0.003" pos="0.0121 -0.015 0.0205" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_108" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.021 0.0205" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_108_skin" type="sphere" size="0.003" pos="0.0121 -0.021 0.0205" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_108_skin" type="sphere" size="0.003" pos="0.0121 -0.021 0.0205" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_109" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.027 0.0205" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_109_skin" type="sphere" size="0.003" pos="0.0121 -0.027 0.0205" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_109_skin" type="sphere" size="0.003" pos="0.0121 -0.027 0.0205" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_110" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.033 0.0205" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_110_skin" type="sphere" size="0.003" pos="0.0121 -0.033 0.0205" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_110_skin" type="sphere" size="0.003" pos="0.0121 -0.033 0.0205" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <site name="right_taxel_111" type="box" size="0.002 0.0027 0.00315" pos="0.014 -0.039 0.0205" rgba="0.9 0.3 0.2 0.4" group="3" />
-        <geom name="right_taxel_111_skin" type="sphere" size="0.003" pos="0.0121 -0.039 0.0205" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+        <geom name="right_taxel_111_skin" type="sphere" size="0.003" pos="0.0121 -0.039 0.0205" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
         <body name="right_index_knuckle" pos="0 0.028 0.092">
           <inertial pos="0 0 0.005" mass="0.01" diaginertia="1.66667e-07 1.66667e-07 1.66667e-07" />
           <joint name="right_index_abduction" type="hinge" axis="-1 0 0" range="-0.25 0.35" damping="0.08" limited="true" />
@@ -242,29 +242,29 @@
             <geom name="right_index_proximal_geom" type="box" size="0.008 0.0085 0.023" pos="0 0 0.023" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
             <geom name="right_index_proximal_pad" type="box" size="0.001 0.007225 0.012" pos="0.009 0 0.023" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
             <site name="right_taxel_136" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0.0045 0.032" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_136_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.032" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_136_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.032" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_137" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0 0.032" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_137_skin" type="sphere" size="0.00225" pos="0.00835 0 0.032" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_137_skin" type="sphere" size="0.00225" pos="0.00835 0 0.032" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_138" type="box" size="0.002 0.002025 0.0027" pos="0.0095 -0.0045 0.032" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_138_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.032" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_138_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.032" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_139" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0.0045 0.026" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_139_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.026" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_139_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.026" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_140" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0 0.026" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_140_skin" type="sphere" size="0.00225" pos="0.00835 0 0.026" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_140_skin" type="sphere" size="0.00225" pos="0.00835 0 0.026" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_141" type="box" size="0.002 0.002025 0.0027" pos="0.0095 -0.0045 0.026" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_141_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.026" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_141_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.026" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_142" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0.0045 0.02" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_142_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.02" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_142_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.02" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_143" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0 0.02" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_143_skin" type="sphere" size="0.00225" pos="0.00835 0 0.02" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_143_skin" type="sphere" size="0.00225" pos="0.00835 0 0.02" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_144" type="box" size="0.002 0.002025 0.0027" pos="0.0095 -0.0045 0.02" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_144_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.02" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_144_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.02" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_145" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0.0045 0.014" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_145_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.014" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_145_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.014" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_146" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0 0.014" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_146_skin" type="sphere" size="0.00225" pos="0.00835 0 0.014" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_146_skin" type="sphere" size="0.00225" pos="0.00835 0 0.014" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_147" type="box" size="0.002 0.002025 0.0027" pos="0.0095 -0.0045 0.014" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_147_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.014" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_147_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.014" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <body name="right_index_distal" pos="0 0 0.046">
               <inertial pos="0 0 0.023" mass="0.035" diaginertia="7.01458e-06 6.91833e-06 1.58958e-06" />
               <joint name="right_index_pip" type="hinge" axis="0 1 0" range="0 1.76" damping="0.08" limited="true" />
@@ -272,48 +272,48 @@
               <geom name="right_index_distal_geom_tip" type="sphere" size="0.008" pos="0 0 0.038" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
               <geom name="right_index_middle_pad" type="box" size="0.001 0.007225 0.0075" pos="0.009 0 0.01225" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
               <site name="right_taxel_148" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0.0045 0.01725" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_148_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.01725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_148_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.01725" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_149" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0 0.01725" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_149_skin" type="sphere" size="0.00225" pos="0.00835 0 0.01725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_149_skin" type="sphere" size="0.00225" pos="0.00835 0 0.01725" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_150" type="box" size="0.002 0.002025 0.00225" pos="0.0095 -0.0045 0.01725" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_150_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.01725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_150_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.01725" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_151" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0.0045 0.01225" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_151_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.01225" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_151_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.01225" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_152" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0 0.01225" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_152_skin" type="sphere" size="0.00225" pos="0.00835 0 0.01225" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_152_skin" type="sphere" size="0.00225" pos="0.00835 0 0.01225" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_153" type="box" size="0.002 0.002025 0.00225" pos="0.0095 -0.0045 0.01225" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_153_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.01225" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_153_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.01225" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_154" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0.0045 0.00725" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_154_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.00725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_154_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.00725" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_155" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0 0.00725" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_155_skin" type="sphere" size="0.00225" pos="0.00835 0 0.00725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_155_skin" type="sphere" size="0.00225" pos="0.00835 0 0.00725" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_156" type="box" size="0.002 0.002025 0.00225" pos="0.0095 -0.0045 0.00725" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_156_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.00725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_156_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.00725" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <geom name="right_index_distal_pad" type="box" size="0.001 0.007225 0.008" pos="0.009 0 0.036" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
               <site name="right_taxel_157" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0.0045 0.042" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_157_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.042" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_157_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.042" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_158" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0 0.042" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_158_skin" type="sphere" size="0.002" pos="0.0086 0 0.042" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_158_skin" type="sphere" size="0.002" pos="0.0086 0 0.042" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_159" type="box" size="0.002 0.002025 0.0018" pos="0.0095 -0.0045 0.042" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_159_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.042" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_159_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.042" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_160" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0.0045 0.038" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_160_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.038" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_160_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.038" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_161" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0 0.038" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_161_skin" type="sphere" size="0.002" pos="0.0086 0 0.038" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_161_skin" type="sphere" size="0.002" pos="0.0086 0 0.038" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_162" type="box" size="0.002 0.002025 0.0018" pos="0.0095 -0.0045 0.038" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_162_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.038" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_162_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.038" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_163" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0.0045 0.034" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_163_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.034" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_163_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.034" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_164" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0 0.034" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_164_skin" type="sphere" size="0.002" pos="0.0086 0 0.034" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_164_skin" type="sphere" size="0.002" pos="0.0086 0 0.034" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_165" type="box" size="0.002 0.002025 0.0018" pos="0.0095 -0.0045 0.034" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_165_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.034" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_165_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.034" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_166" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0.0045 0.03" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_166_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.03" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_166_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.03" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_167" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0 0.03" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_167_skin" type="sphere" size="0.002" pos="0.0086 0 0.03" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_167_skin" type="sphere" size="0.002" pos="0.0086 0 0.03" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_168" type="box" size="0.002 0.002025 0.0018" pos="0.0095 -0.0045 0.03" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_168_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.03" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_168_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.03" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_index_tip" pos="0.01 0 0.036" size="0.003" rgba="0.1 0.8 0.1 1" group="2" />
             </body>
           </body>
@@ -324,29 +324,29 @@
           <geom name="right_middle_proximal_geom" type="box" size="0.008 0.0085 0.025" pos="0 0 0.025" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
           <geom name="right_middle_proximal_pad" type="box" size="0.001 0.007225 0.012" pos="0.009 0 0.025" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
           <site name="right_taxel_169" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0.0045 0.034" rgba="0.9 0.3 0.2 0.4" group="3" />
-          <geom name="right_taxel_169_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.034" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+          <geom name="right_taxel_169_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.034" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
           <site name="right_taxel_170" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0 0.034" rgba="0.9 0.3 0.2 0.4" group="3" />
-          <geom name="right_taxel_170_skin" type="sphere" size="0.00225" pos="0.00835 0 0.034" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+          <geom name="right_taxel_170_skin" type="sphere" size="0.00225" pos="0.00835 0 0.034" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
           <site name="right_taxel_171" type="box" size="0.002 0.002025 0.0027" pos="0.0095 -0.0045 0.034" rgba="0.9 0.3 0.2 0.4" group="3" />
-          <geom name="right_taxel_171_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.034" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+          <geom name="right_taxel_171_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.034" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
           <site name="right_taxel_172" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0.0045 0.028" rgba="0.9 0.3 0.2 0.4" group="3" />
-          <geom name="right_taxel_172_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.028" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+          <geom name="right_taxel_172_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.028" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
           <site name="right_taxel_173" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0 0.028" rgba="0.9 0.3 0.2 0.4" group="3" />
-          <geom name="right_taxel_173_skin" type="sphere" size="0.00225" pos="0.00835 0 0.028" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+          <geom name="right_taxel_173_skin" type="sphere" size="0.00225" pos="0.00835 0 0.028" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
           <site name="right_taxel_174" type="box" size="0.002 0.002025 0.0027" pos="0.0095 -0.0045 0.028" rgba="0.9 0.3 0.2 0.4" group="3" />
-          <geom name="right_taxel_174_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.028" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+          <geom name="right_taxel_174_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.028" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
           <site name="right_taxel_175" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0.0045 0.022" rgba="0.9 0.3 0.2 0.4" group="3" />
-          <geom name="right_taxel_175_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.022" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+          <geom name="right_taxel_175_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.022" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
           <site name="right_taxel_176" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0 0.022" rgba="0.9 0.3 0.2 0.4" group="3" />
-          <geom name="right_taxel_176_skin" type="sphere" size="0.00225" pos="0.00835 0 0.022" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+          <geom name="right_taxel_176_skin" type="sphere" size="0.00225" pos="0.00835 0 0.022" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
           <site name="right_taxel_177" type="box" size="0.002 0.002025 0.0027" pos="0.0095 -0.0045 0.022" rgba="0.9 0.3 0.2 0.4" group="3" />
-          <geom name="right_taxel_177_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.022" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+          <geom name="right_taxel_177_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.022" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
           <site name="right_taxel_178" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0.0045 0.016" rgba="0.9 0.3 0.2 0.4" group="3" />
-          <geom name="right_taxel_178_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.016" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+          <geom name="right_taxel_178_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.016" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
           <site name="right_taxel_179" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0 0.016" rgba="0.9 0.3 0.2 0.4" group="3" />
-          <geom name="right_taxel_179_skin" type="sphere" size="0.00225" pos="0.00835 0 0.016" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+          <geom name="right_taxel_179_skin" type="sphere" size="0.00225" pos="0.00835 0 0.016" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
           <site name="right_taxel_180" type="box" size="0.002 0.002025 0.0027" pos="0.0095 -0.0045 0.016" rgba="0.9 0.3 0.2 0.4" group="3" />
-          <geom name="right_taxel_180_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.016" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+          <geom name="right_taxel_180_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.016" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
           <body name="right_middle_distal" pos="0 0 0.05">
             <inertial pos="0 0 0.024" mass="0.035" diaginertia="7.56292e-06 7.46667e-06 1.58958e-06" />
             <joint name="right_middle_pip" type="hinge" axis="0 1 0" range="0 1.76" damping="0.08" limited="true" />
@@ -354,48 +354,48 @@
             <geom name="right_middle_distal_geom_tip" type="sphere" size="0.008" pos="0 0 0.04" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
             <geom name="right_middle_middle_pad" type="box" size="0.001 0.007225 0.0075" pos="0.009 0 0.01275" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
             <site name="right_taxel_181" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0.0045 0.01775" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_181_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.01775" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_181_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.01775" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_182" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0 0.01775" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_182_skin" type="sphere" size="0.00225" pos="0.00835 0 0.01775" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_182_skin" type="sphere" size="0.00225" pos="0.00835 0 0.01775" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_183" type="box" size="0.002 0.002025 0.00225" pos="0.0095 -0.0045 0.01775" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_183_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.01775" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_183_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.01775" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_184" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0.0045 0.01275" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_184_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.01275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_184_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.01275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_185" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0 0.01275" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_185_skin" type="sphere" size="0.00225" pos="0.00835 0 0.01275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_185_skin" type="sphere" size="0.00225" pos="0.00835 0 0.01275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_186" type="box" size="0.002 0.002025 0.00225" pos="0.0095 -0.0045 0.01275" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_186_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.01275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_186_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.01275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_187" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0.0045 0.00775" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_187_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.00775" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_187_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.00775" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_188" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0 0.00775" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_188_skin" type="sphere" size="0.00225" pos="0.00835 0 0.00775" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_188_skin" type="sphere" size="0.00225" pos="0.00835 0 0.00775" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_189" type="box" size="0.002 0.002025 0.00225" pos="0.0095 -0.0045 0.00775" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_189_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.00775" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_189_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.00775" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <geom name="right_middle_distal_pad" type="box" size="0.001 0.007225 0.008" pos="0.009 0 0.038" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
             <site name="right_taxel_190" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0.0045 0.044" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_190_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.044" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_190_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.044" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_191" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0 0.044" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_191_skin" type="sphere" size="0.002" pos="0.0086 0 0.044" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_191_skin" type="sphere" size="0.002" pos="0.0086 0 0.044" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_192" type="box" size="0.002 0.002025 0.0018" pos="0.0095 -0.0045 0.044" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_192_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.044" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_192_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.044" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_193" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0.0045 0.04" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_193_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.04" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_193_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.04" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_194" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0 0.04" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_194_skin" type="sphere" size="0.002" pos="0.0086 0 0.04" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_194_skin" type="sphere" size="0.002" pos="0.0086 0 0.04" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_195" type="box" size="0.002 0.002025 0.0018" pos="0.0095 -0.0045 0.04" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_195_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.04" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_195_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.04" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_196" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0.0045 0.036" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_196_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.036" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_196_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.036" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_197" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0 0.036" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_197_skin" type="sphere" size="0.002" pos="0.0086 0 0.036" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_197_skin" type="sphere" size="0.002" pos="0.0086 0 0.036" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_198" type="box" size="0.002 0.002025 0.0018" pos="0.0095 -0.0045 0.036" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_198_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.036" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_198_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.036" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_199" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0.0045 0.032" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_199_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.032" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_199_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.032" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_200" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0 0.032" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_200_skin" type="sphere" size="0.002" pos="0.0086 0 0.032" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_200_skin" type="sphere" size="0.002" pos="0.0086 0 0.032" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_201" type="box" size="0.002 0.002025 0.0018" pos="0.0095 -0.0045 0.032" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_201_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.032" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_201_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.032" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_middle_tip" pos="0.01 0 0.038" size="0.003" rgba="0.1 0.8 0.1 1" group="2" />
           </body>
         </body>
@@ -408,29 +408,29 @@
             <geom name="right_ring_proximal_geom" type="box" size="0.008 0.0085 0.023" pos="0 0 0.023" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
             <geom name="right_ring_proximal_pad" type="box" size="0.001 0.007225 0.012" pos="0.009 0 0.023" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
             <site name="right_taxel_202" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0.0045 0.032" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_202_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.032" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_202_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.032" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_203" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0 0.032" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_203_skin" type="sphere" size="0.00225" pos="0.00835 0 0.032" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_203_skin" type="sphere" size="0.00225" pos="0.00835 0 0.032" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_204" type="box" size="0.002 0.002025 0.0027" pos="0.0095 -0.0045 0.032" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_204_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.032" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_204_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.032" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_205" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0.0045 0.026" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_205_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.026" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_205_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.026" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_206" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0 0.026" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_206_skin" type="sphere" size="0.00225" pos="0.00835 0 0.026" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_206_skin" type="sphere" size="0.00225" pos="0.00835 0 0.026" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_207" type="box" size="0.002 0.002025 0.0027" pos="0.0095 -0.0045 0.026" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_207_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.026" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_207_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.026" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_208" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0.0045 0.02" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_208_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.02" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_208_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.02" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_209" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0 0.02" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_209_skin" type="sphere" size="0.00225" pos="0.00835 0 0.02" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_209_skin" type="sphere" size="0.00225" pos="0.00835 0 0.02" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_210" type="box" size="0.002 0.002025 0.0027" pos="0.0095 -0.0045 0.02" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_210_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.02" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_210_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.02" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_211" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0.0045 0.014" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_211_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.014" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_211_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.014" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_212" type="box" size="0.002 0.002025 0.0027" pos="0.0095 0 0.014" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_212_skin" type="sphere" size="0.00225" pos="0.00835 0 0.014" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_212_skin" type="sphere" size="0.00225" pos="0.00835 0 0.014" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <site name="right_taxel_213" type="box" size="0.002 0.002025 0.0027" pos="0.0095 -0.0045 0.014" rgba="0.9 0.3 0.2 0.4" group="3" />
-            <geom name="right_taxel_213_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.014" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+            <geom name="right_taxel_213_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.014" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
             <body name="right_ring_distal" pos="0 0 0.046">
               <inertial pos="0 0 0.023" mass="0.035" diaginertia="7.01458e-06 6.91833e-06 1.58958e-06" />
               <joint name="right_ring_pip" type="hinge" axis="0 1 0" range="0 1.76" damping="0.08" limited="true" />
@@ -438,48 +438,48 @@
               <geom name="right_ring_distal_geom_tip" type="sphere" size="0.008" pos="0 0 0.038" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
               <geom name="right_ring_middle_pad" type="box" size="0.001 0.007225 0.0075" pos="0.009 0 0.01225" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
               <site name="right_taxel_214" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0.0045 0.01725" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_214_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.01725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_214_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.01725" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_215" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0 0.01725" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_215_skin" type="sphere" size="0.00225" pos="0.00835 0 0.01725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_215_skin" type="sphere" size="0.00225" pos="0.00835 0 0.01725" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_216" type="box" size="0.002 0.002025 0.00225" pos="0.0095 -0.0045 0.01725" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_216_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.01725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_216_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.01725" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_217" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0.0045 0.01225" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_217_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.01225" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_217_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.01225" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_218" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0 0.01225" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_218_skin" type="sphere" size="0.00225" pos="0.00835 0 0.01225" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_218_skin" type="sphere" size="0.00225" pos="0.00835 0 0.01225" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_219" type="box" size="0.002 0.002025 0.00225" pos="0.0095 -0.0045 0.01225" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_219_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.01225" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_219_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.01225" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_220" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0.0045 0.00725" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_220_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.00725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_220_skin" type="sphere" size="0.00225" pos="0.00835 0.0045 0.00725" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_221" type="box" size="0.002 0.002025 0.00225" pos="0.0095 0 0.00725" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_221_skin" type="sphere" size="0.00225" pos="0.00835 0 0.00725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_221_skin" type="sphere" size="0.00225" pos="0.00835 0 0.00725" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_222" type="box" size="0.002 0.002025 0.00225" pos="0.0095 -0.0045 0.00725" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_222_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.00725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_222_skin" type="sphere" size="0.00225" pos="0.00835 -0.0045 0.00725" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <geom name="right_ring_distal_pad" type="box" size="0.001 0.007225 0.008" pos="0.009 0 0.036" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
               <site name="right_taxel_223" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0.0045 0.042" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_223_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.042" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_223_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.042" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_224" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0 0.042" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_224_skin" type="sphere" size="0.002" pos="0.0086 0 0.042" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_224_skin" type="sphere" size="0.002" pos="0.0086 0 0.042" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_225" type="box" size="0.002 0.002025 0.0018" pos="0.0095 -0.0045 0.042" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_225_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.042" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_225_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.042" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_226" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0.0045 0.038" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_226_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.038" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_226_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.038" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_227" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0 0.038" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_227_skin" type="sphere" size="0.002" pos="0.0086 0 0.038" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_227_skin" type="sphere" size="0.002" pos="0.0086 0 0.038" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_228" type="box" size="0.002 0.002025 0.0018" pos="0.0095 -0.0045 0.038" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_228_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.038" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_228_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.038" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_229" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0.0045 0.034" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_229_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.034" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_229_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.034" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_230" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0 0.034" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_230_skin" type="sphere" size="0.002" pos="0.0086 0 0.034" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_230_skin" type="sphere" size="0.002" pos="0.0086 0 0.034" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_231" type="box" size="0.002 0.002025 0.0018" pos="0.0095 -0.0045 0.034" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_231_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.034" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_231_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.034" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_232" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0.0045 0.03" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_232_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.03" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_232_skin" type="sphere" size="0.002" pos="0.0086 0.0045 0.03" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_233" type="box" size="0.002 0.002025 0.0018" pos="0.0095 0 0.03" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_233_skin" type="sphere" size="0.002" pos="0.0086 0 0.03" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_233_skin" type="sphere" size="0.002" pos="0.0086 0 0.03" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_234" type="box" size="0.002 0.002025 0.0018" pos="0.0095 -0.0045 0.03" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_234_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.03" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_234_skin" type="sphere" size="0.002" pos="0.0086 -0.0045 0.03" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_ring_tip" pos="0.01 0 0.036" size="0.003" rgba="0.1 0.8 0.1 1" group="2" />
             </body>
           </body>
@@ -496,29 +496,29 @@
               <geom name="right_little_proximal_geom" type="box" size="0.007 0.0075 0.02" pos="0 0 0.02" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
               <geom name="right_little_proximal_pad" type="box" size="0.001 0.006375 0.011" pos="0.008 0 0.02" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
               <site name="right_taxel_235" type="box" size="0.002 0.0018 0.002475" pos="0.0085 0.004 0.02825" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_235_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.02825" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_235_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.02825" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_236" type="box" size="0.002 0.0018 0.002475" pos="0.0085 0 0.02825" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_236_skin" type="sphere" size="0.002" pos="0.0076 0 0.02825" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_236_skin" type="sphere" size="0.002" pos="0.0076 0 0.02825" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_237" type="box" size="0.002 0.0018 0.002475" pos="0.0085 -0.004 0.02825" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_237_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.02825" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_237_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.02825" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_238" type="box" size="0.002 0.0018 0.002475" pos="0.0085 0.004 0.02275" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_238_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.02275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_238_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.02275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_239" type="box" size="0.002 0.0018 0.002475" pos="0.0085 0 0.02275" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_239_skin" type="sphere" size="0.002" pos="0.0076 0 0.02275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_239_skin" type="sphere" size="0.002" pos="0.0076 0 0.02275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_240" type="box" size="0.002 0.0018 0.002475" pos="0.0085 -0.004 0.02275" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_240_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.02275" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_240_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.02275" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_241" type="box" size="0.002 0.0018 0.002475" pos="0.0085 0.004 0.01725" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_241_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.01725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_241_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.01725" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_242" type="box" size="0.002 0.0018 0.002475" pos="0.0085 0 0.01725" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_242_skin" type="sphere" size="0.002" pos="0.0076 0 0.01725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_242_skin" type="sphere" size="0.002" pos="0.0076 0 0.01725" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_243" type="box" size="0.002 0.0018 0.002475" pos="0.0085 -0.004 0.01725" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_243_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.01725" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_243_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.01725" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_244" type="box" size="0.002 0.0018 0.002475" pos="0.0085 0.004 0.01175" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_244_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.01175" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_244_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.01175" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_245" type="box" size="0.002 0.0018 0.002475" pos="0.0085 0 0.01175" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_245_skin" type="sphere" size="0.002" pos="0.0076 0 0.01175" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_245_skin" type="sphere" size="0.002" pos="0.0076 0 0.01175" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_246" type="box" size="0.002 0.0018 0.002475" pos="0.0085 -0.004 0.01175" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_246_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.01175" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_246_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.01175" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <body name="right_little_distal" pos="0 0 0.04">
                 <inertial pos="0 0 0.02" mass="0.035" diaginertia="5.32292e-06 5.23833e-06 1.22792e-06" />
                 <joint name="right_little_pip" type="hinge" axis="0 1 0" range="0 1.76" damping="0.08" limited="true" />
@@ -526,48 +526,48 @@
                 <geom name="right_little_distal_geom_tip" type="sphere" size="0.007" pos="0 0 0.033" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
                 <geom name="right_little_middle_pad" type="box" size="0.001 0.006375 0.00675" pos="0.008 0 0.010375" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
                 <site name="right_taxel_247" type="box" size="0.002 0.0018 0.002025" pos="0.0085 0.004 0.014875" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_247_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.014875" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_247_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.014875" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_248" type="box" size="0.002 0.0018 0.002025" pos="0.0085 0 0.014875" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_248_skin" type="sphere" size="0.002" pos="0.0076 0 0.014875" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_248_skin" type="sphere" size="0.002" pos="0.0076 0 0.014875" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_249" type="box" size="0.002 0.0018 0.002025" pos="0.0085 -0.004 0.014875" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_249_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.014875" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_249_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.014875" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_250" type="box" size="0.002 0.0018 0.002025" pos="0.0085 0.004 0.010375" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_250_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.010375" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_250_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.010375" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_251" type="box" size="0.002 0.0018 0.002025" pos="0.0085 0 0.010375" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_251_skin" type="sphere" size="0.002" pos="0.0076 0 0.010375" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_251_skin" type="sphere" size="0.002" pos="0.0076 0 0.010375" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_252" type="box" size="0.002 0.0018 0.002025" pos="0.0085 -0.004 0.010375" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_252_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.010375" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_252_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.010375" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_253" type="box" size="0.002 0.0018 0.002025" pos="0.0085 0.004 0.005875" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_253_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.005875" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_253_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.005875" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_254" type="box" size="0.002 0.0018 0.002025" pos="0.0085 0 0.005875" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_254_skin" type="sphere" size="0.002" pos="0.0076 0 0.005875" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_254_skin" type="sphere" size="0.002" pos="0.0076 0 0.005875" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_255" type="box" size="0.002 0.0018 0.002025" pos="0.0085 -0.004 0.005875" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_255_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.005875" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_255_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.005875" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <geom name="right_little_distal_pad" type="box" size="0.001 0.006375 0.008" pos="0.008 0 0.03" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
                 <site name="right_taxel_256" type="box" size="0.002 0.0018 0.0018" pos="0.0085 0.004 0.036" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_256_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.036" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_256_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.036" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_257" type="box" size="0.002 0.0018 0.0018" pos="0.0085 0 0.036" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_257_skin" type="sphere" size="0.002" pos="0.0076 0 0.036" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_257_skin" type="sphere" size="0.002" pos="0.0076 0 0.036" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_258" type="box" size="0.002 0.0018 0.0018" pos="0.0085 -0.004 0.036" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_258_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.036" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_258_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.036" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_259" type="box" size="0.002 0.0018 0.0018" pos="0.0085 0.004 0.032" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_259_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.032" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_259_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.032" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_260" type="box" size="0.002 0.0018 0.0018" pos="0.0085 0 0.032" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_260_skin" type="sphere" size="0.002" pos="0.0076 0 0.032" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_260_skin" type="sphere" size="0.002" pos="0.0076 0 0.032" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_261" type="box" size="0.002 0.0018 0.0018" pos="0.0085 -0.004 0.032" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_261_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.032" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_261_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.032" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_262" type="box" size="0.002 0.0018 0.0018" pos="0.0085 0.004 0.028" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_262_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.028" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_262_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.028" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_263" type="box" size="0.002 0.0018 0.0018" pos="0.0085 0 0.028" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_263_skin" type="sphere" size="0.002" pos="0.0076 0 0.028" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_263_skin" type="sphere" size="0.002" pos="0.0076 0 0.028" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_264" type="box" size="0.002 0.0018 0.0018" pos="0.0085 -0.004 0.028" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_264_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.028" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_264_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.028" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_265" type="box" size="0.002 0.0018 0.0018" pos="0.0085 0.004 0.024" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_265_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.024" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_265_skin" type="sphere" size="0.002" pos="0.0076 0.004 0.024" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_266" type="box" size="0.002 0.0018 0.0018" pos="0.0085 0 0.024" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_266_skin" type="sphere" size="0.002" pos="0.0076 0 0.024" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_266_skin" type="sphere" size="0.002" pos="0.0076 0 0.024" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_267" type="box" size="0.002 0.0018 0.0018" pos="0.0085 -0.004 0.024" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_267_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.024" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_267_skin" type="sphere" size="0.002" pos="0.0076 -0.004 0.024" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_little_tip" pos="0.009 0 0.03" size="0.003" rgba="0.1 0.8 0.1 1" group="2" />
               </body>
             </body>
@@ -586,29 +586,29 @@
               <geom name="right_thumb_proximal_geom" type="box" size="0.0085 0.0095 0.02075" pos="0 0 0.02075" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
               <geom name="right_thumb_proximal_pad" type="box" size="0.001 0.008075 0.011" pos="0.0095 0 0.02075" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
               <site name="right_taxel_112" type="box" size="0.002 0.00225 0.002475" pos="0.01 0.005 0.029" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_112_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.029" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_112_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.029" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_113" type="box" size="0.002 0.00225 0.002475" pos="0.01 0 0.029" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_113_skin" type="sphere" size="0.0025" pos="0.0086 0 0.029" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_113_skin" type="sphere" size="0.0025" pos="0.0086 0 0.029" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_114" type="box" size="0.002 0.00225 0.002475" pos="0.01 -0.005 0.029" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_114_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.029" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_114_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.029" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_115" type="box" size="0.002 0.00225 0.002475" pos="0.01 0.005 0.0235" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_115_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.0235" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_115_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.0235" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_116" type="box" size="0.002 0.00225 0.002475" pos="0.01 0 0.0235" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_116_skin" type="sphere" size="0.0025" pos="0.0086 0 0.0235" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_116_skin" type="sphere" size="0.0025" pos="0.0086 0 0.0235" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_117" type="box" size="0.002 0.00225 0.002475" pos="0.01 -0.005 0.0235" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_117_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.0235" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_117_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.0235" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_118" type="box" size="0.002 0.00225 0.002475" pos="0.01 0.005 0.018" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_118_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.018" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_118_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.018" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_119" type="box" size="0.002 0.00225 0.002475" pos="0.01 0 0.018" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_119_skin" type="sphere" size="0.0025" pos="0.0086 0 0.018" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_119_skin" type="sphere" size="0.0025" pos="0.0086 0 0.018" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_120" type="box" size="0.002 0.00225 0.002475" pos="0.01 -0.005 0.018" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_120_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.018" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_120_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.018" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_121" type="box" size="0.002 0.00225 0.002475" pos="0.01 0.005 0.0125" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_121_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.0125" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_121_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.0125" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_122" type="box" size="0.002 0.00225 0.002475" pos="0.01 0 0.0125" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_122_skin" type="sphere" size="0.0025" pos="0.0086 0 0.0125" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_122_skin" type="sphere" size="0.0025" pos="0.0086 0 0.0125" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <site name="right_taxel_123" type="box" size="0.002 0.00225 0.002475" pos="0.01 -0.005 0.0125" rgba="0.9 0.3 0.2 0.4" group="3" />
-              <geom name="right_taxel_123_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.0125" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+              <geom name="right_taxel_123_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.0125" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
               <body name="right_thumb_distal" pos="0 0 0.0415">
                 <inertial pos="0 0 0.015" mass="0.04" diaginertia="4.20333e-06 3.96333e-06 2.16667e-06" />
                 <joint name="right_thumb_ip" type="hinge" axis="0 1 0" range="0 1.32" damping="0.08" limited="true" />
@@ -616,29 +616,29 @@
                 <geom name="right_thumb_distal_geom_tip" type="sphere" size="0.0085" pos="0 0 0.0215" rgba="0.75 0.75 0.78 1" group="1" contype="2" conaffinity="0" />
                 <geom name="right_thumb_distal_pad" type="box" size="0.001 0.008075 0.01" pos="0.0095 0 0.018" rgba="0.15 0.15 0.18 1" group="1" contype="0" conaffinity="0" />
                 <site name="right_taxel_124" type="box" size="0.002 0.00225 0.00225" pos="0.01 0.005 0.0255" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_124_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.0255" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_124_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.0255" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_125" type="box" size="0.002 0.00225 0.00225" pos="0.01 0 0.0255" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_125_skin" type="sphere" size="0.0025" pos="0.0086 0 0.0255" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_125_skin" type="sphere" size="0.0025" pos="0.0086 0 0.0255" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_126" type="box" size="0.002 0.00225 0.00225" pos="0.01 -0.005 0.0255" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_126_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.0255" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_126_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.0255" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_127" type="box" size="0.002 0.00225 0.00225" pos="0.01 0.005 0.0205" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_127_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.0205" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_127_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.0205" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_128" type="box" size="0.002 0.00225 0.00225" pos="0.01 0 0.0205" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_128_skin" type="sphere" size="0.0025" pos="0.0086 0 0.0205" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_128_skin" type="sphere" size="0.0025" pos="0.0086 0 0.0205" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_129" type="box" size="0.002 0.00225 0.00225" pos="0.01 -0.005 0.0205" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_129_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.0205" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_129_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.0205" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_130" type="box" size="0.002 0.00225 0.00225" pos="0.01 0.005 0.0155" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_130_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.0155" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_130_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.0155" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_131" type="box" size="0.002 0.00225 0.00225" pos="0.01 0 0.0155" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_131_skin" type="sphere" size="0.0025" pos="0.0086 0 0.0155" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_131_skin" type="sphere" size="0.0025" pos="0.0086 0 0.0155" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_132" type="box" size="0.002 0.00225 0.00225" pos="0.01 -0.005 0.0155" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_132_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.0155" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_132_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.0155" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_133" type="box" size="0.002 0.00225 0.00225" pos="0.01 0.005 0.0105" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_133_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.0105" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_133_skin" type="sphere" size="0.0025" pos="0.0086 0.005 0.0105" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_134" type="box" size="0.002 0.00225 0.00225" pos="0.01 0 0.0105" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_134_skin" type="sphere" size="0.0025" pos="0.0086 0 0.0105" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_134_skin" type="sphere" size="0.0025" pos="0.0086 0 0.0105" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_taxel_135" type="box" size="0.002 0.00225 0.00225" pos="0.01 -0.005 0.0105" rgba="0.9 0.3 0.2 0.4" group="3" />
-                <geom name="right_taxel_135_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.0105" friction="1.2 0.01 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
+                <geom name="right_taxel_135_skin" type="sphere" size="0.0025" pos="0.0086 -0.005 0.0105" friction="1.2 0.001 0.001" rgba="0.2 0.2 0.25 1" group="3" contype="2" conaffinity="0" />
                 <site name="right_thumb_tip" pos="0.0105 0 0.018" size="0.003" rgba="0.1 0.8 0.1 1" group="2" />
               </body>
             </body>

@@ -16,14 +16,18 @@ objects:
   # rounded body (an ellipsoid) and a nozzle. An earlier 12 mm tall body sat below what the
   # fingertip pads reach (with the finger ends on the table the pad centres are 11 mm up, so a
   # pinch closed above it). The nozzle is drawn but does not collide (it would sit under a
-  # fingertip at some yaws).
+  # fingertip at some yaws). The body takes the pads' torsional friction (condim 4, their skin's
+  # coefficient: a fingertip's contact patch): pinched at one taxel per pad it would otherwise
+  # hang from the pinch axis like a pendulum, turning to wherever its centre of mass lies below
+  # an off-centre pinch (measured: 66 deg in the air after a pinch a few mm off its centre).
   - name: earbud
     mass: 0.0055
     pos: [0.50, -0.24, 0.0117]     # on the table top (z above the top), lying flat
     damping: 0.00002               # rolling resistance: set down, it rocks to rest in ~0.2 s
     randomize: {x: [-0.04, 0.04], y: [-0.04, 0.04], yaw: [-3.1416, 3.1416]}
     geoms:
-      - {type: ellipsoid, size: [0.0145, 0.0125, 0.0115], rgba: [0.95, 0.95, 0.95, 1]}
+      - {type: ellipsoid, size: [0.0145, 0.0125, 0.0115], rgba: [0.95, 0.95, 0.95, 1],
+         condim: 4, friction: [1.0, 0.0005, 0.0001]}
       - {type: capsule, fromto: [0.013, 0, -0.004, 0.022, 0, -0.004], size: [0.0035],
          rgba: [0.85, 0.85, 0.85, 1], visual: true}
       - {type: cylinder, size: [0.0065, 0.0004], pos: [0, 0, 0.0112], rgba: [0.1, 0.3, 0.8, 1],

@@ -97,7 +97,7 @@ def _object(world: ET.Element, obj: dict, top: float) -> None:
     for geom in obj["geoms"]:
         attrs = {"type": geom["type"], "size": _fmt(geom["size"]),
                  "rgba": _fmt(geom.get("rgba", [0.7, 0.7, 0.7, 1]))}
-        for key in ("pos", "quat", "fromto", "friction"):
+        for key in ("pos", "quat", "fromto", "friction", "condim"):
             if key in geom:
                 attrs[key] = _fmt(geom[key])
         if geom.get("visual", False):

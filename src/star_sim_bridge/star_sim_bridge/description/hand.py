@@ -149,7 +149,7 @@ class HandBuilder:
                 body.append(site)
                 ET.SubElement(body, "geom", name=f"{name}_skin", type="sphere", size=_fmt(radius),
                               pos=self.pos([surface_x + protrusion - radius, y, z]),
-                              friction="1.2 0.01 0.001", rgba="0.2 0.2 0.25 1", group="3",
+                              friction=_fmt(self.spec["skin_friction"]), rgba="0.2 0.2 0.25 1", group="3",
                               **ROBOT)
                 self._taxels[index] = site
 

@@ -213,6 +213,7 @@ class Roll:
         self.extra = 0.0                              # press added while the roll stalls (m)
         self.turns: list[tuple[float, float]] = []    # (time, tilt) over the stall window
         self.direction = np.zeros(3)
+        self.turned_over_s: float | None = None
 
     def _direction(self, pose: np.ndarray) -> np.ndarray:
         """Perpendicular to the axle, the way the earbud's top leans (or the configured way)."""
@@ -223,14 +224,21 @@ class Roll:
         return across if lean > 0 else -across
 
     def done(self, obs: Observation) -> bool:
-        """Turned over: ``rolled_deg``, or as close to upside down as turning about this axle
-        gets (``rolled_margin_deg`` short of it: rolling on would turn it back up)."""
-        pose = obs.objects[self.p.name]
-        off_axle = np.degrees(np.arcsin(min(1.0, abs(float(
-            np.dot(rotations.to_matrix(pose[3:])[:, 2], self.axis))))))
-        goal = min(float(self.p.cfg["rolled_deg"]),
-                   180.0 - off_axle - float(self.p.cfg["rolled_margin_deg"]))
-        return tilt_deg(pose) >= goal
+        """Turned over and rolled on ``overroll_m`` past it. Turned over: ``rolled_deg``, or as
+        close to upside down as turning about this axle gets (``rolled_margin_deg`` short of it:
+        rolling on would turn it back up). Rolling a little on past that keeps the earbud
+        upside down and centres the stroke in the range that flips it, so a roll that slips
+        (a policy cannot see the earbud's turn) still flips it."""
+        if self.turned_over_s is None:
+            pose = obs.objects[self.p.name]
+            off_axle = np.degrees(np.arcsin(min(1.0, abs(float(
+                np.dot(rotations.to_matrix(pose[3:])[:, 2], self.axis))))))
+            goal = min(float(self.p.cfg["rolled_deg"]),
+                       180.0 - off_axle - float(self.p.cfg["rolled_margin_deg"]))
+            if tilt_deg(pose) < goal:
+                return False
+            self.turned_over_s = obs.time_s
+        return obs.time_s - self.turned_over_s >= float(self.p.cfg["overroll_m"]) / self.p.speed
 
     def _adapt_press(self, time_s: float, tilt: float) -> None:
         """Deepen the press while the earbud turns slower than ``stall_fraction`` of a wheel
@@ -261,7 +269,8 @@ class Roll:
             self.start, self.t0, self.t_last, self.z = now.copy(), obs.time_s, obs.time_s, now[2]
             self.direction = self._direction(pose)
             self.grip.target_n = p.roll_grip_n
-        self._adapt_press(obs.time_s, tilt_deg(pose))
+        if self.turned_over_s is None:                    # past upside down it turns back up
+            self._adapt_press(obs.time_s, tilt_deg(pose))
         travelled = min(p.speed * (obs.time_s - self.t0), float(p.cfg["roll_max_m"]))
         touch = now[2] - p.gap(obs)                        # pinch height where it just touches
         target = max(touch - p.press - self.extra, p.floor(hand, self.rotation))

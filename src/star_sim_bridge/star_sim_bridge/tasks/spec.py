@@ -13,7 +13,8 @@ A task file describes one scene and how its episode is judged::
     objects:                     # free bodies
       - {name, mass, pos: [x, y, z], quat: [w, x, y, z], randomize: {x|y|yaw: [lo, hi]},
          damping: d,             # optional, on its free joint (rolling resistance stand-in)
-         geoms: [{type, size, pos, quat, fromto, rgba, visual: bool}]}
+         geoms: [{type, size, pos, quat, fromto, rgba, visual: bool,
+                  friction: [slide, torsion, roll], condim: 3|4|6}]}   # MuJoCo contact
     permute: [object, ...]       # these objects take each other's places at random
     subtasks:                    # in the paper's order; success = every subtask completed
       - {name, all: [<condition>, ...]}   or   {name, any: [...]}
