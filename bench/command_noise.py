@@ -5,14 +5,17 @@ policy replanning every 10 steps would add it: on the EE positions (mm, every ar
 joint targets (rad, every joint), and the episode's status decides. The reference in the same run
 is the playback without offsets, which should reach every episode's recorded subtask sequence
 (demonstrations recorded with ``--disturb`` are played back without the sim's disturbances their
-commands recovered from, so a few may not).
+commands recovered from, so a few may not). Instead of a dataset, ``--task`` and ``--seeds`` record
+the task's scripted expert ROS-free (nominal plan) on those seeds and play that back: tolerance
+on seeds no dataset was made for.
 
 A policy that cannot see what the expert saw (the earbud's pose: the expert's roll is closed on
 it) is at best this playback plus its own errors, so this bounds what the single-seed overfit
 check (bench/overfit.py) can reach for a given closed-loop error.
 
     python bench/command_noise.py --dataset out/bench/overfit/dataset [--trials 3]
-                                  [--ee-mm 0.6,1,2] [--hand-rad 0.005,0.01]
+                                  [--ee-mm 0.6,1,2] [--hand-rad 0.005,0.01] [--ee-axes z]
+    python bench/command_noise.py --task earbud_flipping --seeds 100:108
 """
 from __future__ import annotations
 
@@ -30,11 +33,35 @@ from star_msgs_py.vectors import EE_SLICES, HAND_SLICES  # noqa: E402
 from star_policy.control.replay import ReplayEpisode, read_replay_episode  # noqa: E402
 from star_policy.evaluation.metrics import wilson_interval  # noqa: E402
 from star_sim_bridge.config import SimConfig  # noqa: E402
-from star_sim_bridge.expert.rollout import rollout  # noqa: E402
+from star_sim_bridge.expert import plan_episode  # noqa: E402
+from star_sim_bridge.expert.rollout import observe, rollout  # noqa: E402
 from star_sim_bridge.simulator import Simulation  # noqa: E402
 from star_teleop.dataset.reader import episode_paths  # noqa: E402
+from star_teleop.dataset.sim_origin import SimOrigin  # noqa: E402
 
 REPLAN_STEPS = 10
+
+
+def simulation(task: str, seed: int) -> Simulation:
+    return Simulation(SimConfig.load(None, task=task, seed=seed, realtime=False,
+                                     render={"width": 64, "height": 64}))
+
+
+def expert_episode(task: str, seed: int) -> ReplayEpisode:
+    """The task's scripted expert (nominal plan) played ROS-free on ``seed``, as an episode of
+    its commands, one frame per command at the observation's time."""
+    sim = simulation(task, seed)
+    expert = plan_episode(sim.task, seed, observe(sim, 0.0), variation_scale=0.0)
+    times, commands = [], []
+
+    def act(obs) -> np.ndarray:
+        times.append(int(round(obs.time_s * 1e9)))
+        commands.append(np.asarray(expert.action(obs), dtype=np.float64))
+        return commands[-1]
+
+    status = rollout(sim, act, 120.0, done=lambda: expert.done)
+    origin = SimOrigin(task, seed, 0, status.subtasks, status.sequence)
+    return ReplayEpisode(f"{task}_seed{seed}", origin, np.array(times), np.array(commands))
 
 
 def play(episode: ReplayEpisode, kind: str, size: float, rng: np.random.Generator,
@@ -44,8 +71,7 @@ def play(episode: ReplayEpisode, kind: str, size: float, rng: np.random.Generato
     joints, rad); each observation gets the frame the replay policy would give it
     (``ReplayEpisode.frame_of``)."""
     axis_index = ["xyz".index(a) for a in axes]
-    sim = Simulation(SimConfig.load(None, task=episode.origin.sim_task, seed=episode.origin.seed,
-                                    realtime=False, render={"width": 64, "height": 64}))
+    sim = simulation(episode.origin.sim_task, episode.origin.seed)
     columns = np.concatenate([EE_SLICES[s].start + np.array(axis_index) if kind == "ee"
                               else np.arange(HAND_SLICES[s].start, HAND_SLICES[s].stop)
                               for s in SIDES])
@@ -63,14 +89,24 @@ def play(episode: ReplayEpisode, kind: str, size: float, rng: np.random.Generato
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--dataset", type=Path, required=True, help="an exported sim dataset")
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--dataset", type=Path, help="an exported sim dataset")
+    source.add_argument("--task", help="or: record this task's scripted expert on --seeds")
+    parser.add_argument("--seeds", default="0:8", help="start:stop, with --task")
     parser.add_argument("--trials", type=int, default=3, help="noise seeds per episode and level")
     parser.add_argument("--ee-mm", default="0.6,1,2", help="EE offset standard deviations, mm")
     parser.add_argument("--hand-rad", default="0.005,0.01", help="hand joint offsets, rad")
     parser.add_argument("--ee-axes", default="xyz", help="the base_link axes the EE offsets move "
                         "along (e.g. z: height only)")
     args = parser.parse_args()
-    episodes = [e for e in map(read_replay_episode, episode_paths(args.dataset)) if e is not None]
+    if args.task:
+        start, stop = (int(v) for v in args.seeds.split(":"))
+        episodes = [expert_episode(args.task, seed) for seed in range(start, stop)]
+        print(f"[command-noise] expert: {' '.join(e.origin.subtask_sequence for e in episodes)}",
+              flush=True)
+    else:
+        episodes = [e for e in map(read_replay_episode, episode_paths(args.dataset))
+                    if e is not None]
     if not episodes:
         sys.exit(f"no episodes in {args.dataset}")
     levels = [("none", "ee", 0.0, 1)]
@@ -92,7 +128,8 @@ def main() -> int:
         rows.append([label, f"{wins}/{len(outcomes)} [{low:.2f}, {high:.2f}]",
                      f"{same}/{len(outcomes)}", " ".join(s for s, _ in outcomes[:12])])
         print(f"[command-noise] {label}: {rows[-1][1]}", flush=True)
-    print_table(f"Open-loop playback of {len(episodes)} demonstrations of {args.dataset} with a "
+    source = args.dataset or f"the {args.task} expert, seeds {args.seeds}"
+    print_table(f"Open-loop playback of {len(episodes)} demonstrations of {source} with a "
                 f"random offset held per {REPLAN_STEPS}-step chunk (ROS-free, {CONTROL_RATE_HZ:g} Hz)",
                 ["offset (std)", "success", "recorded sequence", "sequences (first 12)"], rows)
     return 0

@@ -294,15 +294,17 @@ class Retargeter:
         (``H_p = H - H_o``); the rise may be ``orientation_price`` of that loss. It grows with
         the weight squared, so the weight is scaled by the root of the ratio."""
         axes = self._jacobian[v:]
-        hess_axes, grad_axes = axes.T @ weighted_axes, weighted_axes.T @ self._residual[v:]
+        grad_axes = weighted_axes.T @ self._residual[v:]
         move = eigenpy.LLT(hess).solve(-grad_axes)
-        rise = 0.5 * float(move @ (hess - hess_axes) @ move)
+        # d^T H_o d without forming H_o = A^T W A: (A d) . (W A d)
+        rise = 0.5 * float(move @ hess @ move - (axes @ move) @ (weighted_axes @ move))
         budget = self.config.orientation_price * position_cost
         if rise <= budget:
             return hess, grad
         scale = float(np.sqrt(budget / rise))
         self._frame_gate = self._frame_gate * scale
-        return hess - (1.0 - scale) * hess_axes, grad - (1.0 - scale) * grad_axes
+        return (hess - (1.0 - scale) * (axes.T @ weighted_axes),
+                grad - (1.0 - scale) * grad_axes)
 
     def _box_step(self, q: np.ndarray, hess: np.ndarray, grad: np.ndarray, damping: float
                   ) -> np.ndarray:
