@@ -59,6 +59,28 @@ def test_earbud_expert_grasps_rolls_over_and_releases_the_earbud():
     assert 0.02 < np.linalg.norm(earbud[:2] - first.objects["earbud"][:2]) < 0.08   # rolled along
 
 
+def test_an_earbud_pinched_off_its_centre_does_not_swing_about_the_pinch_on_the_lift():
+    # The pads' torsional friction (a fingertip's contact patch) holds its orientation: with point
+    # contacts alone, pinched 4 mm off its centre (as a policy may), it turned ~60 deg in the air.
+    sim = Simulation(SimConfig.load(None, task="earbud_flipping", seed=0, realtime=False,
+                                    render={"width": 64, "height": 64}))
+    expert = plan_episode(sim.task, 0, observe(sim, 0.0), variation_scale=0.0)
+    planner = expert.make.__self__
+    planner.offset = np.array([0.0, 0.004])           # along the axle, across it (m)
+    tilts = []
+
+    def act(obs):
+        command = expert.action(obs)
+        if expert.phase in ("attempt 1: lift", "attempt 1: set down"):
+            tilts.append(float(np.degrees(np.arccos(rotations.to_matrix(
+                obs.objects["earbud"][3:])[2, 2]))))
+        return command
+
+    rollout(sim, act, 6.0, done=lambda: expert.phase == "attempt 1: roll")
+    assert expert.phase == "attempt 1: roll" and len(tilts) > 20
+    assert max(tilts) < 20.0
+
+
 def test_postcard_expert_slides_hands_over_and_drops_the_card_into_the_box():
     # seed 0: the card lies flat on the right; the right hand slides it over the edge, the left
     # pinches the overhang and drops it into the box on the left

@@ -11,7 +11,8 @@ geometry_closure: 0.45       # where the pads touch the 29 mm long earbud (for t
 toward_tip: 0.006            # the pinch is taken this far from the pad centres toward the tips
 grip_n: 2.0                  # squeeze until the weaker pad reads this force (touch) to lift it;
 roll_grip_n: 1.0             # this while rolling: the friction about the axle grows with it
-                             # (~2 mN m per N, measured), below ~0.6 N a pad lost contact when
+                             # (~2 mN m per N from the contacts' spread, measured, and 2 x 1 mm
+                             # torsional), below ~0.6 N a pad lost contact when
                              # the observations came 1-2 ticks late
 # The pinch axis lies along the earbud's long axis (its round ends between the pads, the nearly
 # round 25 x 23 mm cross-section to roll on); the wrist on the side of it nearest this yaw

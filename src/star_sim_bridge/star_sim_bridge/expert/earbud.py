@@ -1,10 +1,12 @@
 """Earbud flipping: pinch the earbud across its length with the thumb and index pads, lift it
-(grasp), set it back down and roll it over on the table on the pinch axle (rotate), let go
-(release).
+(grasp), set it back down and roll it over on the table on the pinch axle (rotate), roll on a
+little past upside down (so a roll that slips still flips it), let go (release).
 
 The pinch is an axle: the two pads hold the earbud's two round ends at a few taxel contacts near
-the line through them, so it turns about that line against little friction torque (about
-2 mN m per newton of grip, measured) while every other motion is held. Set down on the table
+the line through them, so it turns about that line against little friction torque (the spread
+of those contacts, about 2 mN m per newton of grip measured, and the pads' torsional friction,
+1 mm per newton each: enough to hold its orientation against gravity in the air) while every
+other motion is held. Set down on the table
 and carried along it perpendicular to the axle, the earbud rolls like a wheel: the table's
 friction at its lowest point turns it in the hand (in-hand rotation against the environment).
 About its long axis its cross-section is nearly round (25 x 23 mm), so it rolls at an almost
