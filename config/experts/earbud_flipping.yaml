@@ -31,6 +31,11 @@ approach_elevation_deg: 80   # of the pinch -> wrist direction above the table
 pinch_dz_m: 0.002
 table_clearance_m: 0.0005    # the pinch never lower than this above the fingertips' table contact
 lift_m: 0.015
+# The lift carries the earbud this far along the pinch axis (thumb -> index), so it is set down
+# beside where it lay: set down where it was picked, the scene, touch and the hand's pose looked
+# as they did before the lift, and a policy (which sees only the present) could not tell "lift
+# now" from "roll now" (measured: trained so, it lifted and set down again and again).
+carry_m: 0.012
 # Roll: the pinch moves along the table perpendicular to the axle, the earbud's lowest point kept
 # press_m into the table's rubber mat (ground truth; config/tasks/earbud_flipping.yaml: ~1 N at
 # 1.5 mm). Pressed this deep, a pinch height error still rolls it (6 seeds each, a constant EE
@@ -68,5 +73,6 @@ vary:                        # per-episode variation (config/experts/variation.y
   grip_n: 0.5
   roll_grip_n: 0.25
   lift_m: 0.005
+  carry_m: 0.003
   press_m: 0.0005
   roll_speed_m_s: 0.004

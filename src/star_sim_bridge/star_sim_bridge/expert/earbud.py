@@ -1,5 +1,6 @@
 """Earbud flipping: pinch the earbud across its length with the thumb and index pads, lift it
-(grasp), set it back down and roll it over on the table on the pinch axle (rotate), roll on a
+(grasp), set it back down a little along its axis from where it lay (so the scene does not look
+as it did before the lift) and roll it over on the table on the pinch axle (rotate), roll on a
 little past upside down (so a roll that slips still flips it), let go (release).
 
 The pinch is an axle: the two pads hold the earbud's two round ends at a few taxel contacts near
@@ -92,6 +93,7 @@ class Planner:
         self.grip_n = variation.value(cfg["grip_n"], vary["grip_n"])
         self.roll_grip_n = variation.value(cfg["roll_grip_n"], vary["roll_grip_n"])
         self.lift = variation.value(cfg["lift_m"], vary["lift_m"])
+        self.carry = variation.value(cfg["carry_m"], vary["carry_m"])
         self.press = variation.value(cfg["press_m"], vary["press_m"])
         self.speed = variation.value(cfg["roll_speed_m_s"], vary["roll_speed_m_s"])
         self.durations = {k: variation.duration(float(cfg[k])) for k in
@@ -189,7 +191,8 @@ class Planner:
             Phase("reach", d["t_reach"], {hand_key: self.open_q, ee: at(pinch + [0.0, 0.0, 0.05])}),
             Phase("descend", d["t_descend"], {ee: at(pinch)}),
             Phase("close", d["t_close"], until=touching, timeout_s=1.5, react=holding_at(pinch)),
-            Phase("lift", d["t_lift"], {ee: lambda o: at(pinch + [0.0, 0.0, self.lift])},
+            Phase("lift", d["t_lift"], {ee: lambda o: at(pinch + [0.0, 0.0, self.lift]
+                                                          + self.carry * axis)},
                   react=grip.squeeze),
             Phase("set down", d["t_set_down"], {ee: set_down}, react=grip.squeeze),
             Phase("roll", 0.0, until=roll.done, react=roll, must_hold=False,
