@@ -89,6 +89,10 @@ def test_the_policy_commands_again_after_the_sim_restarts(ros, tmp_path, sim_pro
                    and stamp_to_ns(joints.last.header.stamp) > 3e9, timeout=60.0,
                    what="3 s of sim time")
     sim_process.stop()
+    # On a loaded machine the stopped sim's last messages are still being delivered for a while:
+    # wait until none has come for a second, so none lands after the clear below.
+    ros.wait_until(lambda: time.monotonic() - joints.receive_times[-1] > 1.0, timeout=60.0,
+                   what="the stopped sim's last joint_states")
     old_end = stamp_to_ns(joints.last.header.stamp)
     chunks_before = policy.controller.counts["chunks"]
     timings_before = len(policy.controller.timings)
