@@ -149,8 +149,8 @@ class HandBuilder:
                 body.append(site)
                 ET.SubElement(body, "geom", name=f"{name}_skin", type="sphere", size=_fmt(radius),
                               pos=self.pos([surface_x + protrusion - radius, y, z]),
-                              friction=_fmt(self.spec["skin_friction"]), rgba="0.2 0.2 0.25 1", group="3",
-                              **ROBOT)
+                              friction=_fmt(self.spec["skin_friction"]),
+                              rgba="0.2 0.2 0.25 1", group="3", **ROBOT)
                 self._taxels[index] = site
 
     def tip_site(self, body: ET.Element, finger: str, face_x: float, z: float) -> None:
