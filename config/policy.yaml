@@ -3,7 +3,7 @@
 server: ''                 # ws://host:port of a star-serve running the model ('': in-process)
                            # (chunking and every safety check stay in this node)
 rate_hz: 30.0              # commands per second (the dataset's rate; chunk step = 1 / rate_hz)
-replan_steps: 10           # a new chunk is computed after this many steps of the last (1..50)
+replan_steps: 25           # a new chunk is computed after this many steps of the last (1..50)
 temporal_ensemble: false   # ACT's temporal ensembling over every chunk covering a tick
 ensemble_decay: 0.01       # its weight exp(-decay * i), i = 0 the oldest chunk
 rtc:                       # real-time chunking (Black et al. 2025), instead of the two above

@@ -31,7 +31,7 @@ star_policy:
     remote.startup_timeout_s: 60.0                   # at start, wait this long for the server, then give up
     remote.timeout_s: 10.0                           # connect / answer deadline; past it the connection is dropped
     remote.token: ''                                 # the server's shared token ('': $STAR_SERVE_TOKEN, else none)
-    replan_steps: 10                                 # a new chunk is computed after this many steps of the last (1..50)
+    replan_steps: 25                                 # a new chunk is computed after this many steps of the last (1..50)
     replay_dataset: ''                               # an exported sim dataset whose recorded actions are replayed
     rtc.enabled: false                               # each chunk continues the executing one: the steps played during the
     rtc.max_guidance: 5.0                            # the paper's beta: cap of the guidance weight

@@ -61,7 +61,7 @@ class RemoteSettings:
 class PolicySettings:
     server: str = ""
     rate_hz: float = 30.0
-    replan_steps: int = 10
+    replan_steps: int = 25
     temporal_ensemble: bool = False
     ensemble_decay: float = 0.01
     stats_period_s: float = 10.0
