@@ -67,7 +67,8 @@ def test_lockstep_trials_repeat_command_for_command(tmp_path):
     ckpt = tiny_checkpoint(tmp_path / "ckpt")
     seconds = 1.0
     with SimSession(task=TASK, seed=3, render_size=64, lockstep=True) as session:
-        policy = lockstep_policy(session, ckpt)
+        # a chunk every 10 steps: many chunk boundaries, each with its latency, in 3 s of trials
+        policy = lockstep_policy(session, ckpt, replan_steps=10)
         runner = TrialRunner(session, lockstep=True)
         streams, results = [], []
         for seed in (3, 4, 3):

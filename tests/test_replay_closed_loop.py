@@ -96,6 +96,7 @@ def test_the_replayed_demonstration_commands_what_was_recorded(tmp_path):
     dataset = record_demonstration(tmp_path / "demo")
     [trial] = replay_trials(dataset)
     report = evaluate_replay(dataset, [trial], render_size=64, mcap_dir=tmp_path / "replayed",
+                             policy_parameters={"replan_steps": 10},   # many chunk boundaries
                              log=lambda _: None)
     counts = report["policy"]["counts"]
     assert counts["chunks"] >= 7 and counts.get("refused_chunks", 0) == 0
