@@ -16,8 +16,8 @@ Steps, each through the stack's own commands (subprocesses):
 4. Offline chunk error on the training frames (``star_policy.evaluation.offline``): every
    ``--every``-th frame of every demonstration, sampled with a seeded noise per frame; EE position
    (mm), rotation (deg) and hand joints (rad) against the recorded actions over the first 10
-   steps (what the node executes before it replans) and the whole chunk; holding the current
-   state gives the scale.
+   steps (a third of a second; the node replans after 25 by default) and the whole chunk;
+   holding the current state gives the scale.
 5. ``star-eval --checkpoint RUN/checkpoints/last --task T --seed S --episodes 1`` (lockstep),
    once per noise seed (``--trials``), for 1.5x the longest demonstration or until success,
    each trial recorded (``--mcap``).

@@ -7,7 +7,7 @@ with the recorded actions t..t+H-1 (``training.data.absolute_chunk``; steps past
 episode's end are left out). Errors per dimension group, averaged over both arms or hands and
 every compared step: EE position (mm, Euclidean), EE rotation (deg, the angle between the
 quaternions), hand joints (rad, mean absolute over the 10 joints). ``steps`` limits the
-comparison to a chunk's first steps: what the node executes before it replans.
+comparison to a chunk's first steps (e.g. what the node executes before it replans).
 
 The same numbers for a chunk that holds the current state (every target the state) give the scale:
 how far the recorded actions move within the compared steps.
