@@ -14,11 +14,12 @@ the evaluation estimate leave. Progress and the time left are printed throughout
 
     python bench/learn.py [--tasks earbud_flipping,stacked_book_retrieval] [--episodes 40]
                           [--ablation NAME] [--eval-episodes 20] [--out out/bench/learn]
-                          [--mask-tactile] [--ship]
+                          [--mask-tactile] [--ship | --ship-only]
 
 ``--mask-tactile`` evaluates the same checkpoint a second time with every tactile token hidden
 (the paper's "tactile masked at inference"); ``--ship`` copies the checkpoint, with a README of
-how it was made and how it scored, to ``config/policies/default`` (the shipped policy).
+how it was made and how it scored, to ``config/policies/default`` (the shipped policy);
+``--ship-only`` ships the finished run in ``--out`` without running anything.
 """
 from __future__ import annotations
 
@@ -92,12 +93,29 @@ def wilson_cell(rate: float, n: int) -> str:
     return f"{rate:.2f} [{low:.2f}, {high:.2f}]"
 
 
+def results_table(result: dict) -> str:
+    """The run's SR/TCR table (printed; the shipped policy's README keeps it)."""
+    n = result["eval_seeds"][1] - result["eval_seeds"][0] + 1
+    first, last = result["train_seeds"]
+    rows = [[task, f"{last - first + 1} (seeds {first}-{last})",
+             "{} (seeds {}-{})".format(n, *result["eval_seeds"]),
+             wilson_cell(s["success_rate"], n), wilson_cell(s["task_completion_rate"], n),
+             json.dumps({k: round(v, 2) for k, v in s["subtask_completion_rates"].items()})]
+            for task, s in result["per_task"].items()]
+    name = result["recipe"] + (f"+{result['ablation']}" if result["ablation"] else "")
+    title = (f"Learning in sim: recipe {name}, {result['train_steps']} training steps "
+             f"(flow loss {result['final_flow_loss']:.3f}), lockstep evaluation; SR and TCR "
+             "with 95 % Wilson intervals")
+    return print_table(title, ["task", "demonstrations", "evaluation trials", "SR", "TCR",
+                               "per subtask"], rows)
+
+
 def ship(out: Path, result: dict, table: str) -> Path:
     """The run's checkpoint as the shipped policy, with how it was made and how it scored."""
     from star_msgs_py.paths import config_dir
     from star_policy.model.checkpoint import ship_checkpoint
 
-    command = "python bench/learn.py " + " ".join(sys.argv[1:])
+    command = result["command"]
     readme = (f"# The shipped policy\n\nTrained and evaluated by `{command}` (bench/learn.py: "
               f"scripted demonstrations of scene seeds {result['train_seeds'][0]}-"
               f"{result['train_seeds'][1]} per task, star-train, star-eval in lockstep on seeds "
@@ -105,7 +123,7 @@ def ship(out: Path, result: dict, table: str) -> Path:
               f" The EMA weights.\n\n{table}\n")
     target = ship_checkpoint(out / "run" / "checkpoints" / "last",
                              config_dir() / "policies" / "default", readme)
-    keys = ("tasks", "train_seeds", "eval_seeds", "recipe", "ablation", "disturbed",
+    keys = ("command", "tasks", "train_seeds", "eval_seeds", "recipe", "ablation", "disturbed",
             "successful_only", "render_size", "train_steps", "final_flow_loss", "trial_s",
             "per_task")
     (target / "learn.json").write_text(json.dumps({k: result[k] for k in keys}, indent=1) + "\n",
@@ -139,6 +157,9 @@ def main() -> int:
                         help="also evaluate with tactile masked at inference (star-eval --mask-tactile)")
     parser.add_argument("--ship", action="store_true",
                         help="ship the checkpoint as config/policies/default")
+    parser.add_argument("--ship-only", action="store_true",
+                        help="run nothing: ship the finished run in --out (its learn.json and "
+                             "checkpoint) as config/policies/default")
     parser.add_argument("--data", type=Path, nargs="+",
                         help="earlier star-collect outputs (of the same seeds) to reuse instead of "
                              "step 1; several are merged by star-export")
@@ -149,10 +170,15 @@ def main() -> int:
     if args.eval_seed < args.episodes:
         parser.error(f"--eval-seed {args.eval_seed} overlaps the training seeds 0..{args.episodes - 1}")
     out = args.out
+    if args.ship_only:
+        result = json.loads((out / "learn.json").read_text(encoding="utf-8"))
+        print(f"[learn] shipped as {ship(out, result, results_table(result))}")
+        return 0
     shutil.rmtree(out, ignore_errors=True)
     out.mkdir(parents=True)
     clock = Clock(args.budget_min * 60)
-    result: dict = {"tasks": tasks, "train_seeds": [0, args.episodes - 1],
+    result: dict = {"command": "python bench/learn.py " + " ".join(sys.argv[1:]),
+                    "tasks": tasks, "train_seeds": [0, args.episodes - 1],
                     "eval_seeds": [args.eval_seed, args.eval_seed + args.eval_episodes - 1],
                     "recipe": args.recipe, "ablation": args.ablation, "disturbed": args.disturb,
                     "successful_only": args.successful_only, "render_size": args.render_size}
@@ -216,18 +242,7 @@ def main() -> int:
     result.update(per_task=per_task, wall_s=clock.elapsed)
     (out / "learn.json").write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
 
-    n = args.eval_episodes
-    rows = [[task, f"{args.episodes} (seeds 0-{args.episodes - 1})",
-             f"{n} (seeds {args.eval_seed}-{args.eval_seed + n - 1})",
-             wilson_cell(s["success_rate"], n), wilson_cell(s["task_completion_rate"], n),
-             json.dumps({k: round(v, 2) for k, v in s["subtask_completion_rates"].items()})]
-            for task, s in per_task.items()]
-    name = args.recipe + (f"+{args.ablation}" if args.ablation else "")
-    title = (f"Learning in sim: recipe {name}, {result['train_steps']} training steps "
-             f"(flow loss {result['final_flow_loss']:.3f}), lockstep evaluation; SR and TCR "
-             "with 95 % Wilson intervals")
-    table = print_table(title, ["task", "demonstrations", "evaluation trials", "SR", "TCR",
-                                "per subtask"], rows)
+    table = results_table(result)
     print(f"\n[learn] total {clock.elapsed / 60:.1f} min: collection "
           f"{result.get('collect_wall_s', 0) / 60:.1f}, VTP {result.get('vtp_wall_s', 0) / 60:.1f}, "
           f"training {result['train_wall_s'] / 60:.1f}, evaluation "
