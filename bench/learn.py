@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import merged_dataset, print_table, run_logged  # noqa: E402
 
 DEFAULT_TASKS = "earbud_flipping,stacked_book_retrieval"
-EVAL_S_PER_TRIAL = 40.0      # wall s per lockstep trial of the sim preset (earbud: 20-57 s measured here)
+EVAL_WALL_PER_SIM_S = 1.2    # wall s per sim s of a lockstep trial of the sim preset (1.1-1.2 here)
 COLLECT_S_PER_EPISODE = 20.0  # wall s per --fast demonstration (earbud 10-20 s, books 28-50 s here)
 
 
@@ -62,6 +62,15 @@ class Clock:
         eta = f", this stage ~{eta_s / 60:.0f} min" if eta_s else ""
         print(f"\n[learn] {name}: {self.elapsed / 60:.1f} min elapsed, {self.left / 60:.1f} min "
               f"of the budget left{eta}", flush=True)
+
+
+def trial_length(episodes: list[dict], task: str) -> float:
+    """Sim seconds of the task's longest successful demonstration (of any, if none succeeded):
+    a failed one runs to the expert's timeout, and trials that long made the evaluation
+    overrun the budget (a 40 s failure next to successes of 9-24 s)."""
+    durations = [e["sim_s"] for e in episodes if e["task"] == task]
+    successful = [e["sim_s"] for e in episodes if e["task"] == task and e.get("success")]
+    return max(successful or durations)
 
 
 def recipe_config(recipe: str, ablation: str | None, out: Path) -> str:
@@ -143,7 +152,8 @@ def main() -> int:
     parser.add_argument("--eval-seed", type=int, default=1000,
                         help="first evaluation scene seed (training uses 0..episodes-1)")
     parser.add_argument("--trial-factor", type=float, default=1.5,
-                        help="a trial's sim seconds: this times the task's longest demonstration")
+                        help="a trial's sim seconds: this times the task's longest successful "
+                             "demonstration")
     parser.add_argument("--render-size", type=int, default=64)
     parser.add_argument("--disturb", action="store_true",
                         help="star-collect --disturb: demonstrations recovering from the sim's "
@@ -183,7 +193,6 @@ def main() -> int:
                     "recipe": args.recipe, "ablation": args.ablation, "disturbed": args.disturb,
                     "successful_only": args.successful_only, "render_size": args.render_size}
     variants = [("", [])] + ([(" tactile masked", ["--mask-tactile"])] if args.mask_tactile else [])
-    eval_estimate = len(variants) * len(tasks) * args.eval_episodes * EVAL_S_PER_TRIAL
 
     if args.data is None:
         clock.stage("1/4 demonstrations", len(tasks) * args.episodes * COLLECT_S_PER_EPISODE)
@@ -201,6 +210,11 @@ def main() -> int:
     if missing:
         raise SystemExit(f"[learn] no demonstrations of {missing} in {[str(d) for d in sources]}")
     result["demonstrations"] = len(collected["episodes"])
+    trial_s = {task: round(args.trial_factor * trial_length(collected["episodes"], task), 1)
+               for task in tasks}
+    result["trial_s"] = trial_s                  # per task
+    eval_estimate = (len(variants) * args.eval_episodes * sum(trial_s.values())
+                     * EVAL_WALL_PER_SIM_S)
 
     config = recipe_config(args.recipe, args.ablation, out)
     train_cmd = ["star-train", "--dataset", str(dataset), "--output", str(out / "run"),
@@ -228,13 +242,11 @@ def main() -> int:
     per_task, result["eval_wall_s"] = {}, 0.0
     for variant, extra in variants:
         for task in tasks:
-            longest = max(e["sim_s"] for e in collected["episodes"] if e["task"] == task)
             name = f"{task}{variant.replace(' ', '_')}"
-            result["trial_s"] = round(args.trial_factor * longest, 1)
             result["eval_wall_s"] += run_logged(
                 ["star-eval", "--checkpoint", str(out / "run" / "checkpoints" / "last"),
                  "--task", task, "--seed", str(args.eval_seed), "--episodes", str(args.eval_episodes),
-                 "--seconds", f"{result['trial_s']:.1f}", "--render-size", str(args.render_size),
+                 "--seconds", f"{trial_s[task]:.1f}", "--render-size", str(args.render_size),
                  "--report", str(out / f"eval_{name}.json"), *extra],
                 out / f"eval_{name}.log", "learn", progress)
             per_task[task + variant] = json.loads(

@@ -289,7 +289,7 @@ def stage_policy(trials: int = 3) -> str:
     root = OUT / "policy"
     root.mkdir(parents=True, exist_ok=True)
     report = evaluate(str(checkpoint), task=task, seeds=list(range(first, first + trials)),
-                      seconds=made["trial_s"], render_size=made["render_size"], lockstep=True,
+                      seconds=made["trial_s"][task], render_size=made["render_size"], lockstep=True,
                       video_dir=root / "videos", log=lambda _line: None)
     (root / "eval.json").write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
     shipped = made["per_task"][task]
