@@ -182,6 +182,9 @@ def main() -> int:
     out = args.out
     if args.ship_only:
         result = json.loads((out / "learn.json").read_text(encoding="utf-8"))
+        if "command" not in result:
+            parser.error(f"{out / 'learn.json'} does not say which command made it (an older "
+                         "run): add its \"command\" to ship it")
         print(f"[learn] shipped as {ship(out, result, results_table(result))}")
         return 0
     shutil.rmtree(out, ignore_errors=True)
