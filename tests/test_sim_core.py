@@ -224,11 +224,11 @@ def test_camera_intrinsics_match_the_rendered_image(render):
     sim = make_sim("multi_object_grasping")
     rig = CameraRig(sim.model, render)
     try:
-        # The paper ball 35 cm in front of each camera, off its axis (above the wrist cameras'
-        # view of the hand, which would hide it).
+        # The paper ball 30-35 cm in front of each camera, off its axis (beside the wrist
+        # cameras' view of the hand, which would hide it).
         for camera, where in (("head_camera", [0.06, 0.04, 0.35]),
-                              ("right_wrist_camera", [0.05, -0.14, 0.35]),
-                              ("left_wrist_camera", [-0.07, -0.13, 0.30])):
+                              ("right_wrist_camera", [-0.08, 0.05, 0.30]),
+                              ("left_wrist_camera", [0.08, -0.10, 0.30])):
             optical = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, camera_site(camera))
             rot = sim.data.site_xmat[optical].reshape(3, 3)
             point = sim.data.site_xpos[optical] + rot @ np.array(where)

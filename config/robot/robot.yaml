@@ -111,7 +111,9 @@ cameras:
     up: [0.0, 0.0, 1.0]
     focal_px: 700.0           # 85 deg horizontal, 60 deg vertical field of view
   wrist_camera:               # right wrist; the left is mirrored. In the hand base frame:
-    pos: [-0.08, 0.0, -0.03]  # 8 cm above the back of the wrist, looking over the knuckles
-    look: [0.65, 0.0, 1.0]    # toward the fingertips; contact on the palm side stays hidden
-    up: [-1.0, 0.0, 0.0]
+    pos: [-0.06, 0.06, -0.04] # on a bracket 6 cm above the back of the wrist and 6 cm to its
+    look: [0.9, -0.25, 1.0]   # side, looking past the hand's edge toward the fingertips: what
+    up: [-1.0, 0.0, 0.0]      # lies ahead of and beside the hand stays in view while it
+                              # reaches and closes (over the knuckles, the palm hid it); contact
+                              # on the palm side stays hidden
     focal_px: 330.0           # 88 deg horizontal, 77 deg vertical field of view

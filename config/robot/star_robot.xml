@@ -726,8 +726,8 @@
                                       </body>
                                     </body>
                                     <joint name="left_wrist_roll" type="hinge" axis="0 1 0" range="-1 1" armature="0.04" limited="true" />
-                                    <camera name="left_wrist_camera" pos="-0.08 0 -0.03" quat="0.20097 0.677946 -0.677946 -0.20097" resolution="640 528" sensorsize="0.00192 0.001584" focalpixel="330 330" principalpixel="0 0" />
-                                    <site name="left_wrist_camera_optical_frame" pos="-0.08 0 -0.03" quat="0.677946 -0.20097 0.20097 -0.677946" size="0.005" rgba="0.1 0.1 0.9 1" group="4" />
+                                    <camera name="left_wrist_camera" pos="-0.06 -0.06 -0.04" quat="0.327389 0.626751 -0.687441 -0.165604" resolution="640 528" sensorsize="0.00192 0.001584" focalpixel="330 330" principalpixel="0 0" />
+                                    <site name="left_wrist_camera_optical_frame" pos="-0.06 -0.06 -0.04" quat="0.626751 -0.327389 0.165604 -0.687441" size="0.005" rgba="0.1 0.1 0.9 1" group="4" />
                                   </body>
                                 </body>
                               </body>
@@ -1405,8 +1405,8 @@
                                       </body>
                                     </body>
                                     <joint name="right_wrist_roll" type="hinge" axis="0 1 0" range="-1 1" armature="0.04" limited="true" />
-                                    <camera name="right_wrist_camera" pos="-0.08 0 -0.03" quat="0.20097 0.677946 -0.677946 -0.20097" resolution="640 528" sensorsize="0.00192 0.001584" focalpixel="330 330" principalpixel="0 0" />
-                                    <site name="right_wrist_camera_optical_frame" pos="-0.08 0 -0.03" quat="0.677946 -0.20097 0.20097 -0.677946" size="0.005" rgba="0.1 0.1 0.9 1" group="4" />
+                                    <camera name="right_wrist_camera" pos="-0.06 0.06 -0.04" quat="0.165604 0.687441 -0.626751 -0.327389" resolution="640 528" sensorsize="0.00192 0.001584" focalpixel="330 330" principalpixel="0 0" />
+                                    <site name="right_wrist_camera_optical_frame" pos="-0.06 0.06 -0.04" quat="0.687441 -0.165604 0.327389 -0.626751" size="0.005" rgba="0.1 0.1 0.9 1" group="4" />
                                   </body>
                                 </body>
                               </body>
