@@ -57,12 +57,12 @@ class EpisodeExport:
     path: Path
     frames: int
     duration_s: float
-    outcome: str
+    outcome: str          # how the recorder sealed the file (star_episode), not the task's outcome
 
     def summary(self) -> str:
         return (f"{self.name}: {self.frames} frames ({self.duration_s:.1f} s at "
-                f"{CONTROL_RATE_HZ:g} Hz, recording outcome {self.outcome or 'unknown'}) -> "
-                f"{self.path}")
+                f"{CONTROL_RATE_HZ:g} Hz; recorder outcome {self.outcome or 'unknown'}, not the "
+                f"task's) -> {self.path}")
 
 
 def _frames_by_sample(chosen: np.ndarray) -> dict[int, np.ndarray]:
