@@ -1,5 +1,8 @@
 """Training samples from an exported dataset: chunk boundaries, padding masks, action targets,
 future tactile targets, the model's preprocessing, and resumable batch order."""
+import shutil
+
+import h5py
 import numpy as np
 import pytest
 import torch
@@ -9,6 +12,8 @@ from star_policy.model.config import load_config
 from star_policy.model.tokenizer import BuiltinTokenizer
 from star_policy.training.data import (ChunkDataset, StepBatchSampler, chunk_targets, collate,
                                        dataset_norm_stats)
+from star_msgs_py.contract import SIDES
+from star_teleop.dataset import layout
 from star_teleop.dataset.norm_stats import load_norm_stats
 from star_teleop.dataset.reader import episode_paths, read_state_action
 
@@ -82,6 +87,33 @@ def test_dataset_samples_every_frame_with_model_inputs_and_normalized_targets(da
     batch = collate([dataset[0], dataset[5], last])
     batch.observation.to("cpu")
     assert batch.actions.shape == (3, 50, 64) and batch.observation.tokens.shape == (3, 224)
+
+
+def stored_tactile(dataset, index):
+    e, t = dataset.locate(index)
+    return np.stack([dataset.files[e][layout.tactile_image_key(s)][t] for s in SIDES])
+
+
+def test_tactile_images_drawn_from_the_forces_are_the_stored_ones(dataset):
+    assert all(e.tactile_from_forces for e in dataset.episodes)
+    assert any(e.forces.max() > 0 for e in dataset.episodes)
+    for index in range(0, len(dataset), 5):
+        np.testing.assert_array_equal(dataset.raw_observation(index).tactile_images,
+                                      stored_tactile(dataset, index))
+
+
+def test_tactile_images_that_are_not_the_forces_images_are_read_from_the_file(dataset_dir, tmp_path):
+    copy = tmp_path / "edited"
+    shutil.copytree(dataset_dir, copy)
+    path = episode_paths(copy)[0]
+    with h5py.File(path, "r+") as h5:
+        image = h5[layout.tactile_image_key("left")]
+        image[...] = image[...] * 0.5             # not what the layout makes of the forces
+    cfg = load_config("tiny", overrides=TINY_OVERRIDES)
+    edited = ChunkDataset(copy, cfg, BuiltinTokenizer(), dataset_norm_stats(copy))
+    assert not edited.episodes[0].tactile_from_forces
+    assert all(e.tactile_from_forces for e in edited.episodes[1:])
+    np.testing.assert_array_equal(edited.raw_observation(3).tactile_images, stored_tactile(edited, 3))
 
 
 def test_norm_stats_are_the_datasets_state_and_action_chunks(dataset_dir):
