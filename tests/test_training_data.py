@@ -89,6 +89,14 @@ def test_dataset_samples_every_frame_with_model_inputs_and_normalized_targets(da
     assert batch.actions.shape == (3, 50, 64) and batch.observation.tokens.shape == (3, 224)
 
 
+def test_episode_samples_are_each_episodes_frames_in_order(dataset):
+    spans = [dataset.episode_samples(e) for e in range(len(dataset.episodes))]
+    assert spans[0].start == 0 and spans[-1].stop == len(dataset)
+    for e, span in enumerate(spans):
+        assert len(span) == len(dataset.episodes[e].state)
+        assert [dataset.locate(i) for i in span] == [(e, t) for t in range(len(span))]
+
+
 def stored_tactile(dataset, index):
     e, t = dataset.locate(index)
     return np.stack([dataset.files[e][layout.tactile_image_key(s)][t] for s in SIDES])

@@ -162,6 +162,10 @@ class ChunkDataset(torch.utils.data.Dataset):
         episode = int(np.searchsorted(self._starts, index, side="right") - 1)
         return episode, int(index - self._starts[episode])
 
+    def episode_samples(self, episode: int) -> range:
+        """The flat sample indices of one episode's frames."""
+        return range(int(self._starts[episode]), int(self._starts[episode + 1]))
+
     def raw_observation(self, index: int) -> RawObservation:
         """The contract-level observation of a sample (what the robot would give the policy)."""
         e, t = self.locate(index)
