@@ -15,7 +15,7 @@ Episode files are opened lazily in each process (one ``h5py.File`` per DataLoade
 state, action, forces and instructions (a few KB per frame) are read once up front. Where an
 episode's stored tactile images are the taxel layout's images of its forces (checked when it is
 loaded), they are drawn from the forces in memory: exactly the same arrays, without
-decompressing 600 KB per image (a fifth of a training step of the ``sim`` preset on 2 cores).
+decompressing 600 KB per image (about a tenth of a training step of the ``sim`` preset here).
 """
 from __future__ import annotations
 
