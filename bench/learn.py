@@ -34,7 +34,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import merged_dataset, print_table, run_logged  # noqa: E402
 
 DEFAULT_TASKS = "earbud_flipping,stacked_book_retrieval"
-EVAL_WALL_PER_SIM_S = 1.3    # wall s per sim s of a lockstep trial of the sim preset (1.1-1.2 alone, 1.4 beside other work)
+# wall s per sim s of a lockstep trial of the sim preset: 1.1-1.2 alone, 1.4 beside other work
+EVAL_WALL_PER_SIM_S = 1.3
 COLLECT_S_PER_EPISODE = 20.0  # wall s per --fast demonstration (earbud 10-20 s, books 28-50 s here)
 
 
