@@ -78,3 +78,31 @@ def merged_dataset(collections: Sequence[Path], out: Path, tag: str) -> Path:
     run_logged(["star-export", *(str(Path(c) / "episodes") for c in collections), "-o",
                 str(dataset), "--overwrite", "--no-progress"], out / "export.log", tag)
     return dataset
+
+
+def policy_chunk_errors(checkpoint: Path, dataset: Path,
+                        frames: Callable[[object], Sequence[int]],
+                        steps: Sequence[int | None]) -> dict:
+    """Offline chunk errors (``star_policy.evaluation.offline``) of a checkpoint on the samples
+    ``frames(chunk_dataset)`` of a dataset directory, seeded noise per sample; one thread."""
+    import torch
+
+    from star_policy.evaluation.offline import offline_chunk_errors
+    from star_policy.model.policy import VTLAPolicy
+    from star_policy.training.data import ChunkDataset
+
+    torch.set_num_threads(1)
+    policy = VTLAPolicy.from_checkpoint(checkpoint)
+    data = ChunkDataset(dataset, policy.model.cfg, policy.builder.prompt.tokenizer,
+                        policy.norm_stats)
+
+    def infer(index: int):
+        o = data.raw_observation(index)
+        return policy.infer(o.images, o.tactile_images, o.state, o.instruction, seed=index)
+
+    chosen = frames(data)
+    start = time.monotonic()
+    errors = offline_chunk_errors(infer, data, chosen, steps=steps)
+    errors["chunks"] = len(chosen)
+    errors["wall_s"] = time.monotonic() - start
+    return errors

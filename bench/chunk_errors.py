@@ -16,11 +16,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import print_table  # noqa: E402
+from _common import policy_chunk_errors, print_table  # noqa: E402
 
 
 def main() -> int:
@@ -34,35 +33,22 @@ def main() -> int:
     args = parser.parse_args()
     named = [d.split("=", 1) if "=" in d else (Path(d).parent.name, d) for d in args.dataset]
 
-    import torch
-
-    from star_policy.evaluation.offline import offline_chunk_errors
-    from star_policy.model.policy import VTLAPolicy
-    from star_policy.training.data import ChunkDataset
-
-    torch.set_num_threads(1)
-    policy = VTLAPolicy.from_checkpoint(args.checkpoint)
     rows = []
     for name, directory in named:
-        data = ChunkDataset(directory, policy.model.cfg, policy.builder.prompt.tokenizer,
-                            policy.norm_stats)
+        def frames(data):
+            return [i for e in range(min(args.episodes, len(data.episodes)))
+                    for i in data.episode_samples(e)[::args.every]]
 
-        def infer(index: int, data=data):
-            o = data.raw_observation(index)
-            return policy.infer(o.images, o.tactile_images, o.state, o.instruction, seed=index)
-
-        episodes = range(min(args.episodes, len(data.episodes)))
-        frames = [i for e in episodes for i in data.episode_samples(e)[::args.every]]
-        start = time.monotonic()
-        errors = offline_chunk_errors(infer, data, frames, steps=(args.steps, None))
+        errors = policy_chunk_errors(args.checkpoint, Path(directory), frames,
+                                     steps=(args.steps, None))
         policy_e, hold_e = errors["policy"], errors["hold"]
-        rows.append([name, len(episodes), len(frames), policy_e[args.steps].position_mm,
+        rows.append([name, errors["chunks"], policy_e[args.steps].position_mm,
                      hold_e[args.steps].position_mm, policy_e["all"].position_mm,
                      hold_e["all"].position_mm, policy_e["all"].hand_rad, hold_e["all"].hand_rad,
-                     time.monotonic() - start])
+                     errors["wall_s"]])
     print_table(f"Chunk error of {args.checkpoint} (EE position mm, both arms averaged; hand "
                 f"joints rad) against holding the state",
-                ["frames", "episodes", "chunks", f"policy, {args.steps} steps",
+                ["frames", "chunks", f"policy, {args.steps} steps",
                  f"hold, {args.steps} steps", "policy, whole chunk", "hold, whole chunk",
                  "policy hand", "hold hand", "wall s"], rows)
     return 0

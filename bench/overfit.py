@@ -39,7 +39,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import merged_dataset, print_table, run_logged  # noqa: E402
+from _common import merged_dataset, policy_chunk_errors, print_table, run_logged  # noqa: E402
 
 
 def run(cmd: list[str], log_path: Path) -> float:
@@ -73,25 +73,8 @@ def closed_loop(command: list[str], report: Path, log: Path) -> tuple[dict, floa
 
 def offline_errors(checkpoint: Path, dataset: Path, every: int) -> dict:
     """Chunk errors of the checkpoint on every ``every``-th training frame (seeded noise)."""
-    import torch
-
-    from star_policy.evaluation.offline import offline_chunk_errors
-    from star_policy.model.policy import VTLAPolicy
-    from star_policy.training.data import ChunkDataset
-
-    torch.set_num_threads(1)
-    policy = VTLAPolicy.from_checkpoint(checkpoint)
-    data = ChunkDataset(dataset, policy.model.cfg, policy.builder.prompt.tokenizer,
-                        policy.norm_stats)
-
-    def infer(index: int):
-        o = data.raw_observation(index)
-        return policy.infer(o.images, o.tactile_images, o.state, o.instruction, seed=index)
-
-    start = time.monotonic()
-    errors = offline_chunk_errors(infer, data, range(0, len(data), every), steps=(10, None))
-    errors["wall_s"] = time.monotonic() - start
-    return errors
+    return policy_chunk_errors(checkpoint, dataset, lambda data: range(0, len(data), every),
+                               steps=(10, None))
 
 
 def compare_trajectories(out: Path, dataset: Path) -> None:
