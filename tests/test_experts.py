@@ -47,7 +47,7 @@ def test_book_expert_tips_grasps_draws_out_and_stands_the_book():
 
 
 def test_earbud_expert_grasps_rolls_over_and_releases_the_earbud():
-    # seed 0: the earbud's long axis lies 16 deg off the x axis; the right hand rolls it on its axle
+    # seed 0: the earbud's long axis lies 14 deg off the y axis; the right hand rolls it on its axle
     sim = Simulation(SimConfig.load(None, task="earbud_flipping", seed=0, realtime=False,
                                     render={"width": 64, "height": 64}))
     first = observe(sim, 0.0)

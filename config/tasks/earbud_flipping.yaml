@@ -23,8 +23,15 @@ objects:
   - name: earbud
     mass: 0.0055
     pos: [0.50, -0.24, 0.0117]     # on the table top (z above the top), lying flat
+    # Lying across the table (long axis along y), within +-15 deg of it. Not the full circle: at
+    # the 64 px views the policies learn from, the earbud is 2-4 px wide and its two axes differ
+    # by a fraction of a pixel, so no policy can see which way it lies, and the pinch the expert
+    # takes along its long axis (the wrist's yaw follows it) cannot be learnt: trained on 40
+    # scenes of the full circle, a policy's first chunk missed the wrist's orientation by 6-114
+    # deg (docs/results.md). The expert rolls it with the pinch up to 25 deg off the long axis.
+    quat: [0.70711, 0.0, 0.0, 0.70711]
     damping: 0.00002               # rolling resistance: set down, it rocks to rest in ~0.2 s
-    randomize: {x: [-0.04, 0.04], y: [-0.04, 0.04], yaw: [-3.1416, 3.1416]}
+    randomize: {x: [-0.04, 0.04], y: [-0.04, 0.04], yaw: [-0.2618, 0.2618]}
     geoms:
       - {type: ellipsoid, size: [0.0145, 0.0125, 0.0115], rgba: [0.95, 0.95, 0.95, 1],
          condim: 4, friction: [1.0, 0.0005, 0.0001]}
