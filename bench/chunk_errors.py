@@ -11,6 +11,9 @@ from overfitting (training frames close, new scenes far).
 Errors: ``star_policy.evaluation.offline`` (EE position in mm, both arms averaged), on every
 ``--every``-th frame of the first ``--episodes`` episodes of each dataset, over a chunk's first
 ``--steps`` steps (what the policy node plays before it replans) and over the whole chunk.
+``--first-frames`` compares each episode's first frame only: the chunk that has to find the
+object from the first images, where the EE rotation error shows whether the policy sees which way
+to grasp.
 """
 from __future__ import annotations
 
@@ -30,27 +33,31 @@ def main() -> int:
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--every", type=int, default=10)
     parser.add_argument("--steps", type=int, default=25)
+    parser.add_argument("--first-frames", action="store_true",
+                        help="each episode's first frame only (instead of every --every-th)")
     args = parser.parse_args()
     named = [d.split("=", 1) if "=" in d else (Path(d).parent.name, d) for d in args.dataset]
 
     rows = []
     for name, directory in named:
         def frames(data):
+            step = len(data) if args.first_frames else args.every
             return [i for e in range(min(args.episodes, len(data.episodes)))
-                    for i in data.episode_samples(e)[::args.every]]
+                    for i in data.episode_samples(e)[::step]]
 
         errors = policy_chunk_errors(args.checkpoint, Path(directory), frames,
                                      steps=(args.steps, None))
         policy_e, hold_e = errors["policy"], errors["hold"]
         rows.append([name, errors["chunks"], policy_e[args.steps].position_mm,
                      hold_e[args.steps].position_mm, policy_e["all"].position_mm,
-                     hold_e["all"].position_mm, policy_e["all"].hand_rad, hold_e["all"].hand_rad,
+                     hold_e["all"].position_mm, policy_e["all"].rotation_deg,
+                     hold_e["all"].rotation_deg, policy_e["all"].hand_rad, hold_e["all"].hand_rad,
                      errors["wall_s"]])
-    print_table(f"Chunk error of {args.checkpoint} (EE position mm, both arms averaged; hand "
-                f"joints rad) against holding the state",
+    print_table(f"Chunk error of {args.checkpoint} (EE position mm and rotation deg, both arms "
+                f"averaged; hand joints rad) against holding the state",
                 ["frames", "chunks", f"policy, {args.steps} steps",
                  f"hold, {args.steps} steps", "policy, whole chunk", "hold, whole chunk",
-                 "policy hand", "hold hand", "wall s"], rows)
+                 "policy rotation", "hold rotation", "policy hand", "hold hand", "wall s"], rows)
     return 0
 
 

@@ -27,7 +27,7 @@ objects:
     # the 64 px views the policies learn from, the earbud is 2-4 px wide and its two axes differ
     # by a fraction of a pixel, so no policy can see which way it lies, and the pinch the expert
     # takes along its long axis (the wrist's yaw follows it) cannot be learnt: trained on 40
-    # scenes of the full circle, a policy's first chunk missed the wrist's orientation by 6-114
+    # scenes of the full circle, a policy's first chunk missed the wrist's orientation by 5-114
     # deg (docs/results.md). The expert rolls it with the pinch up to 25 deg off the long axis.
     quat: [0.70711, 0.0, 0.0, 0.70711]
     damping: 0.00002               # rolling resistance: set down, it rocks to rest in ~0.2 s
