@@ -41,9 +41,9 @@ def main() -> int:
     rows = []
     for name, directory in named:
         def frames(data):
-            step = len(data) if args.first_frames else args.every
+            picked = slice(0, 1) if args.first_frames else slice(None, None, args.every)
             return [i for e in range(min(args.episodes, len(data.episodes)))
-                    for i in data.episode_samples(e)[::step]]
+                    for i in data.episode_samples(e)[picked]]
 
         errors = policy_chunk_errors(args.checkpoint, Path(directory), frames,
                                      steps=(args.steps, None))
