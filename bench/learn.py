@@ -14,7 +14,8 @@ the evaluation estimate leave. Progress and the time left are printed throughout
 
     python bench/learn.py [--tasks earbud_flipping,stacked_book_retrieval] [--episodes 40]
                           [--ablation NAME] [--eval-episodes 20] [--out out/bench/learn]
-                          [--mask-tactile] [--ship | --ship-only]
+                          [--disturb] [--variation-scale X] [--mask-tactile]
+                          [--ship | --ship-only]
 
 ``--mask-tactile`` evaluates the same checkpoint a second time with every tactile token hidden
 (the paper's "tactile masked at inference"); ``--ship`` copies the checkpoint, with a README of
@@ -134,10 +135,10 @@ def ship(out: Path, result: dict, table: str) -> Path:
     target = ship_checkpoint(out / "run" / "checkpoints" / "last",
                              config_dir() / "policies" / "default", readme)
     keys = ("command", "tasks", "train_seeds", "eval_seeds", "recipe", "ablation", "disturbed",
-            "successful_only", "render_size", "train_steps", "final_flow_loss", "trial_s",
-            "per_task")
-    (target / "learn.json").write_text(json.dumps({k: result[k] for k in keys}, indent=1) + "\n",
-                                       encoding="utf-8")
+            "successful_only", "variation_scale", "render_size", "train_steps", "final_flow_loss",
+            "trial_s", "per_task")
+    summary = {k: result.get(k) for k in keys}
+    (target / "learn.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
     return target
 
 
@@ -159,6 +160,9 @@ def main() -> int:
     parser.add_argument("--disturb", action="store_true",
                         help="star-collect --disturb: demonstrations recovering from the sim's "
                              "tracking disturbances (DART)")
+    parser.add_argument("--variation-scale", type=float,
+                        help="star-collect --variation-scale: the experts' per-episode variation "
+                             "(default: config/experts/variation.yaml; 0: the nominal plan)")
     parser.add_argument("--successful-only", action="store_true",
                         help="star-collect --successful-only: train on the successful "
                              "demonstrations only (default: every one that completed a subtask)")
@@ -195,7 +199,8 @@ def main() -> int:
                     "tasks": tasks, "train_seeds": [0, args.episodes - 1],
                     "eval_seeds": [args.eval_seed, args.eval_seed + args.eval_episodes - 1],
                     "recipe": args.recipe, "ablation": args.ablation, "disturbed": args.disturb,
-                    "successful_only": args.successful_only, "render_size": args.render_size}
+                    "successful_only": args.successful_only,
+                    "variation_scale": args.variation_scale, "render_size": args.render_size}
     variants = [("", [])] + ([(" tactile masked", ["--mask-tactile"])] if args.mask_tactile else [])
 
     if args.data is None:
@@ -204,7 +209,9 @@ def main() -> int:
             ["star-collect", "--output", str(out / "collect"), "--task", ",".join(tasks),
              "--episodes", str(args.episodes), "--seed", "0", "--fast",
              "--render-size", str(args.render_size), *(["--disturb"] if args.disturb else []),
-             *(["--successful-only"] if args.successful_only else [])],
+             *(["--successful-only"] if args.successful_only else []),
+             *([] if args.variation_scale is None else
+               ["--variation-scale", str(args.variation_scale)])],
             out / "collect.log", "learn", progress)
     sources = args.data or [out / "collect"]
     dataset = merged_dataset(sources, out, "learn")
