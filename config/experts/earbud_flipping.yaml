@@ -66,9 +66,9 @@ t_lift: 0.8
 t_set_down: 0.5
 t_release: 0.6
 t_retreat: 1.0
-vary:                        # per-episode variation (config/experts/variation.yaml scale; up to
-  axis_yaw_deg: 10           # 2.5x these: 20/20 seeds with command jitter). Pinch axis off the
-  approach_elevation_deg: 6  # earbud's long axis.
+vary:                        # per-episode variation (config/experts/variation.yaml scale; seeds
+  axis_yaw_deg: 10           # 100-119 direct: 20/20 at 1x these, 19/20 at 1.5x, 18/20 at 2x,
+  approach_elevation_deg: 6  # 17/20 at 2.5x). Pinch axis off the earbud's long axis.
   pinch_offset_m: 0.0015     # along the axle and across it
   grip_n: 0.5
   roll_grip_n: 0.25
