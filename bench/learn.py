@@ -162,7 +162,8 @@ def main() -> int:
                              "tracking disturbances (DART)")
     parser.add_argument("--variation-scale", type=float,
                         help="star-collect --variation-scale: the experts' per-episode variation "
-                             "(default: config/experts/variation.yaml; 0: the nominal plan)")
+                             "(default: config/experts/variation.yaml; 0: the nominal plan; "
+                             "with --data only recorded: give the one the data was made with)")
     parser.add_argument("--successful-only", action="store_true",
                         help="star-collect --successful-only: train on the successful "
                              "demonstrations only (default: every one that completed a subtask)")
