@@ -38,13 +38,14 @@ def main() -> int:
     args = parser.parse_args()
     named = [d.split("=", 1) if "=" in d else (Path(d).parent.name, d) for d in args.dataset]
 
+    picked = slice(0, 1) if args.first_frames else slice(None, None, args.every)
+
+    def frames(data):
+        return [i for e in range(min(args.episodes, len(data.episodes)))
+                for i in data.episode_samples(e)[picked]]
+
     rows = []
     for name, directory in named:
-        def frames(data):
-            picked = slice(0, 1) if args.first_frames else slice(None, None, args.every)
-            return [i for e in range(min(args.episodes, len(data.episodes)))
-                    for i in data.episode_samples(e)[picked]]
-
         errors = policy_chunk_errors(args.checkpoint, Path(directory), frames,
                                      steps=(args.steps, None))
         policy_e, hold_e = errors["policy"], errors["hold"]
