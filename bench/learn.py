@@ -108,7 +108,7 @@ def results_table(result: dict) -> str:
     """The run's SR/TCR table (printed; the shipped policy's README keeps it)."""
     n = result["eval_seeds"][1] - result["eval_seeds"][0] + 1
     first, last = result["train_seeds"]
-    rows = [[task, f"{last - first + 1} (seeds {first}-{last})",
+    rows = [[task, f"{result['demonstrations']} (seeds {first}-{last})",
              "{} (seeds {}-{})".format(n, *result["eval_seeds"]),
              wilson_cell(s["success_rate"], n), wilson_cell(s["task_completion_rate"], n),
              json.dumps({k: round(v, 2) for k, v in s["subtask_completion_rates"].items()})]
@@ -177,13 +177,13 @@ def main() -> int:
                         help="run nothing: ship the finished run in --out (its learn.json and "
                              "checkpoint) as config/policies/default")
     parser.add_argument("--data", type=Path, nargs="+",
-                        help="earlier star-collect outputs (of the same seeds) to reuse instead of "
+                        help="earlier star-collect outputs to reuse instead of "
                              "step 1; several are merged by star-export")
     args = parser.parse_args()
     tasks = [t for t in args.tasks.split(",") if t]
     if args.mask_tactile and args.ablation == "wo_tactile":
         parser.error("--mask-tactile needs a policy with tactile input (not --ablation wo_tactile)")
-    if args.eval_seed < args.episodes:
+    if args.data is None and args.eval_seed < args.episodes:
         parser.error(f"--eval-seed {args.eval_seed} overlaps the training seeds 0..{args.episodes - 1}")
     out = args.out
     if args.ship_only:
@@ -197,7 +197,7 @@ def main() -> int:
     out.mkdir(parents=True)
     clock = Clock(args.budget_min * 60)
     result: dict = {"command": "python bench/learn.py " + " ".join(sys.argv[1:]),
-                    "tasks": tasks, "train_seeds": [0, args.episodes - 1],
+                    "tasks": tasks,
                     "eval_seeds": [args.eval_seed, args.eval_seed + args.eval_episodes - 1],
                     "recipe": args.recipe, "ablation": args.ablation, "disturbed": args.disturb,
                     "successful_only": args.successful_only,
@@ -222,6 +222,11 @@ def main() -> int:
     if missing:
         raise SystemExit(f"[learn] no demonstrations of {missing} in {[str(d) for d in sources]}")
     result["demonstrations"] = len(collected["episodes"])
+    seeds = [e["seed"] for e in collected["episodes"]]
+    result["train_seeds"] = [min(seeds), max(seeds)]
+    if set(seeds) & set(range(args.eval_seed, args.eval_seed + args.eval_episodes)):
+        raise SystemExit(f"[learn] evaluation seeds {args.eval_seed}.. overlap the "
+                         f"demonstrations' seeds {min(seeds)}-{max(seeds)}")
     trial_s = {task: round(args.trial_factor * trial_length(collected["episodes"], task), 1)
                for task in tasks}
     result["trial_s"] = trial_s                  # per task
