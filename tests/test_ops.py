@@ -3,6 +3,8 @@
 the bag summary."""
 from __future__ import annotations
 
+import fcntl
+import os
 import subprocess
 import sys
 import time
@@ -17,6 +19,7 @@ from star_sim_bridge.sim_node import SimNode
 from star_teleop.glove_node import GloveTeleopNode
 from star_teleop.ops.bag_info import bag_summary
 from star_teleop.ops.health import Observed, assess
+from star_teleop.ops.shm import shm_usage
 from star_teleop.record_node import RecorderNode
 from star_teleop.recording.synthetic_traffic import SyntheticRobot
 
@@ -101,10 +104,54 @@ def test_sim_reset_and_health(ros):
     ros.wait_until(lambda: sim.published["joint_states"] > 10, 60.0, "the sim publishing")
     health = ops("health", "--seconds", "2")
     assert health.returncode == 1, health.stdout      # nobody commands the arms here
-    rows = {line.split()[1]: line for line in health.stdout.splitlines()[:-1]}
+    *row_lines, summary, shared_memory = health.stdout.splitlines()
+    rows = {line.split()[1]: line for line in row_lines}
     # present and on sim time; its rate is "slow" when a loaded machine runs the sim below
     # real time (the rate is what the machine gives, not behaviour to assert)
     assert rows["/joint_states"].split()[0] in ("ok", "slow") and "sim time" in rows["/joint_states"]
     assert rows["/left_arm/ee_command"].startswith("missing")
     assert rows["/star/instruction"].split()[0] == "ok" and " - s" in rows["/star/instruction"]
-    assert "topics ok (listener on sim time)" in health.stdout.splitlines()[-1]
+    assert "topics ok (listener on sim time)" in summary
+    assert shared_memory.startswith("shared memory:") and "Fast DDS segments" in shared_memory
+
+
+def test_shm_usage_tells_held_segments_from_dead_ones(tmp_path):
+    for name in ("fastrtps_0123456789abcdef", "fastrtps_fedcba9876543210"):
+        (tmp_path / name).write_bytes(b"x" * 65536)
+        (tmp_path / f"{name}_el").touch()
+    (tmp_path / "fastrtps_port7000").write_bytes(b"x" * 4096)    # a port, not a segment
+    held = os.open(tmp_path / "fastrtps_0123456789abcdef_el", os.O_RDONLY)
+    fcntl.flock(held, fcntl.LOCK_EX)           # as a live Fast DDS participant holds it
+    try:
+        usage = shm_usage(tmp_path)
+    finally:
+        os.close(held)
+    dead_bytes = (tmp_path / "fastrtps_fedcba9876543210").stat().st_blocks * 512
+    assert (usage.segments, usage.zombie_segments, usage.zombie_bytes) == (2, 1, dead_bytes)
+    assert "1 of them left by dead processes" in usage.line() and "fastdds shm clean" in usage.line()
+    assert shm_usage(tmp_path / "absent").size_bytes == 0                      # no error
+    assert shm_usage(tmp_path).zombie_segments == 2                             # lock let go
+
+
+def test_a_node_killed_hard_leaves_segments_that_shm_usage_calls_dead():
+    """A real rclpy node's Fast DDS segments are live while it runs and zombies after kill -9;
+    ``fastdds shm clean`` (which the line names) then frees them."""
+    before = shm_usage()
+    node = subprocess.Popen([sys.executable, "-c", (
+        "import rclpy, time\nfrom std_msgs.msg import String\nrclpy.init()\n"
+        "node = rclpy.create_node('shm_probe')\nnode.create_publisher(String, 'shm_probe', 10)\n"
+        "print('up', flush=True)\ntime.sleep(120)\n")], stdout=subprocess.PIPE, text=True)
+    try:
+        assert node.stdout.readline().strip() == "up"
+        live = shm_usage()
+    finally:
+        node.kill()
+        node.wait()
+    dead = shm_usage()
+    assert live.segments > before.segments and live.zombie_segments == before.zombie_segments
+    assert dead.zombie_segments >= before.zombie_segments + 1
+    assert dead.zombie_bytes > before.zombie_bytes and "fastdds shm clean" in dead.line()
+    clean = subprocess.run([str(Path(sys.executable).parent / "fastdds"), "shm", "clean"],
+                           capture_output=True, text=True, timeout=60)
+    assert clean.returncode == 0, clean.stdout + clean.stderr
+    assert shm_usage().zombie_segments == 0, shm_usage()

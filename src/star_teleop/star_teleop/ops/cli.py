@@ -6,7 +6,8 @@
     star-ops policy enable|disable               # the policy node's 'enabled' parameter
     star-ops teleop engage|disengage             # the glove node's 'engaged' parameter
     star-ops sim reset [--task T] [--seed S]     # the sim's task/seed parameters, then /sim/reset
-    star-ops health [--seconds 3]                # every contract topic: present, rate, age, clock
+    star-ops health [--seconds 3]                # every contract topic: present, rate, age, clock;
+                                                 # /dev/shm and dead processes' Fast DDS segments
     star-ops bag EPISODE_DIR_OR_MCAP...          # like `ros2 bag info`, plus the episode record
 
 Each call is a short-lived rclpy node (``star_ops``) on this machine's DDS domain (the
@@ -149,7 +150,8 @@ class OpsNode:
         return self.trigger("sim/reset", timeout)
 
     def health(self, seconds: float, max_age_s: float, discovery_s: float = 10.0) -> int:
-        """Listen to every contract topic for ``seconds``; print one row per topic.
+        """Listen to every contract topic for ``seconds``; print one row per topic, a summary
+        line and what ``/dev/shm`` holds (:mod:`.shm`; zombie segments do not change the status).
 
         The window opens once discovery has settled (the set of topics with publishers
         unchanged for :data:`DISCOVERY_SETTLE_S`, at most ``discovery_s``): a new process does
@@ -163,6 +165,7 @@ class OpsNode:
 
         from ..recording.clock_check import header_stamp_ns
         from .health import Observed, assess, summary_line
+        from .shm import shm_usage
 
         seen = {key: Observed() for key in TOPICS}
         clock: list[int] = []
@@ -198,6 +201,7 @@ class OpsNode:
         for row in rows:
             print(row.row())
         print(summary_line(rows, uses_sim_time))
+        print(shm_usage().line())
         for sub in subs:
             self.node.destroy_subscription(sub)
         return 0 if all(r.status == "ok" for r in rows) else 1
