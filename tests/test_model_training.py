@@ -11,6 +11,7 @@ from star_policy.model.config import ConfigError, FlowConfig, ablation_names, lo
 from star_policy.model.errors import CheckpointMismatchError
 from star_policy.model.flow import interpolate, sample_time
 from star_policy.model.tactile import save_vtp_weights
+from star_policy.model.tokenizer import BuiltinTokenizer
 from star_policy.model.vtla import VTLAModel
 from star_policy.training.grad_share import LossGradients
 
@@ -194,6 +195,24 @@ def test_vtp_initialisation(tmp_path):
                                                   "encoder": {"width": 48, "mlp_dim": 96}}}))
     with pytest.raises(CheckpointMismatchError, match="vit.patch_embed.weight"):
         wider.initialize_for_training()
+
+
+def test_from_scratch_the_state_bins_start_ordered_and_every_token_at_unit_size():
+    bins = BuiltinTokenizer(256).state_bin_ids
+    model = VTLAModel(load_config("tiny", ablation="wo_vtp"))
+    model.initialize_for_training(bins)
+    weight, width = model.embed_tokens.weight.detach(), model.embed_tokens.embedding_dim
+    codes = torch.nn.functional.normalize(weight[list(bins)], dim=1)
+    similarity = codes @ codes.T
+    assert similarity.diagonal(1).mean() > 0.9            # neighbouring bins alike
+    assert similarity.diagonal(64).abs().mean() < 0.1     # a quarter of the range apart: unalike
+    scaled = weight * width ** 0.5                         # what the prompt feeds the backbone
+    assert abs(float(scaled[list(bins)].pow(2).mean().sqrt()) - 1.0) < 1e-3
+    assert abs(float(scaled[:bins.start].std()) - 1.0) < 0.15      # bytes: unit normal
+    unordered = VTLAModel(load_config("tiny", ablation="wo_vtp"))
+    unordered.initialize_for_training(None)               # a SentencePiece vocabulary: no bins
+    codes = torch.nn.functional.normalize(unordered.embed_tokens.weight.detach()[list(bins)], dim=1)
+    assert (codes @ codes.T).diagonal(1).mean().abs() < 0.1
 
 
 def test_training_drops_the_tokens_nothing_attends_to_without_changing_the_flow_loss():

@@ -30,6 +30,11 @@ class Tokenizer(Protocol):
     bos_id: int
     pad_id: int
 
+    @property
+    def state_bin_ids(self) -> range | None:
+        """Token ids of the state bins 0 .. num_bins - 1, in order (None: not separate tokens)."""
+        ...
+
     def encode(self, text: str) -> list[int]: ...
 
     def decode(self, ids: list[int]) -> str: ...
@@ -49,6 +54,10 @@ class BuiltinTokenizer:
         self._numbers = self._BYTES + 256
         self.vocab_size = self._numbers + num_bins
         self.bos_id, self.pad_id = self.BOS, self.PAD
+
+    @property
+    def state_bin_ids(self) -> range:
+        return range(self._numbers, self._numbers + self.num_bins)
 
     def encode(self, text: str) -> list[int]:
         ids: list[int] = []
@@ -94,6 +103,10 @@ class SentencePieceTokenizer:
         self.pad_id = max(self._sp.pad_id(), 0)
         if self.bos_id < 0:
             raise ValueError(f"{self.model_file}: the SentencePiece model has no BOS token")
+
+    @property
+    def state_bin_ids(self) -> None:
+        return None           # bins are written as digits, pieces of the model's own vocabulary
 
     def encode(self, text: str) -> list[int]:
         return list(self._sp.encode(text))

@@ -7,6 +7,7 @@ the action suffix with forward Euler, reusing that cache at every step.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
 import torch
@@ -61,6 +62,18 @@ class PrefixCache:
     suffix_start: int | torch.Tensor   # (B,) with openpi positions
 
 
+
+def ordered_code(n: int, width: int, max_cycles: float = 32.0) -> torch.Tensor:
+    """(n, width) unit-RMS codes of n ordered values: sines and cosines of the value at
+    ``width / 2`` frequencies from 1/2 to ``max_cycles`` cycles over the range (geometric), so
+    codes of neighbouring values are alike and far ones unalike."""
+    value = torch.linspace(0.0, 1.0, n)[:, None]
+    cycles = torch.logspace(math.log10(0.5), math.log10(max_cycles), width // 2)
+    angle = 2.0 * math.pi * value * cycles
+    code = torch.cat([torch.sin(angle), torch.cos(angle)], dim=1)
+    code = nn.functional.pad(code, (0, width - code.shape[1]))
+    return code / code.pow(2).mean(dim=1, keepdim=True).sqrt()
+
 class VTLAModel(nn.Module):
     """pi0.5-style VLM + action expert with sparse-global tactile tokens and future tactile heads."""
 
@@ -92,12 +105,27 @@ class VTLAModel(nn.Module):
         self.register_buffer("action_mask", torch.as_tensor(ACTIVE_MASK.copy()), persistent=False)
 
     # -- set-up ---------------------------------------------------------------------------------
-    def initialize_for_training(self) -> None:
-        """Apply the recipe's initialisation: the tactile encoder from VTP weights when configured.
+    def initialize_for_training(self, state_bin_ids: Sequence[int] | None = None) -> None:
+        """Initialise a model trained from scratch: token embeddings, then the recipe's tactile
+        encoder from VTP weights when configured.
+
+        Token embeddings start at the size the ``sqrt(width)`` multiplier expects (Gemma's
+        ``width ** -0.5``; ``nn.Embedding``'s unit normal made every prompt token ~11 times the
+        size of an image token at width 128, too large for the optimizer to move), and the state
+        bins ``state_bin_ids`` (the built-in tokenizer's, in bin order) an ordered code
+        (:func:`ordered_code`): bins near each other start near each other, as number tokens do
+        in a pretrained language model. Random codes left them unrelated after training, so a
+        state the demonstrations had not visited read as nothing the policy knew.
 
         With ``recipe.vtp_init`` the file ``tactile.vtp_checkpoint`` must exist; without it
         (ablation "w/o VTP") the encoder keeps its random initialisation.
         """
+        width = self.embed_tokens.embedding_dim
+        with torch.no_grad():
+            nn.init.normal_(self.embed_tokens.weight, std=width ** -0.5)
+            if state_bin_ids is not None:
+                ids = torch.as_tensor(list(state_bin_ids))
+                self.embed_tokens.weight[ids] = ordered_code(len(ids), width) * width ** -0.5
         if self.tactile_encoder is None or not self.cfg.recipe.vtp_init:
             return
         if not self.cfg.tactile.vtp_checkpoint:

@@ -123,9 +123,9 @@ class Trainer:
         model_cfg = config.model.build()
         torch.manual_seed(run.seed)
         self.model = VTLAModel(model_cfg).to(self.dist.device)
-        if self.init_from is None:
-            self.model.initialize_for_training()
         self.tokenizer = make_tokenizer(config.model.sentencepiece_model, model_cfg.state_bins)
+        if self.init_from is None:
+            self.model.initialize_for_training(self.tokenizer.state_bin_ids)
         self.norm_stats = dataset_norm_stats(self.dataset_dir, config.data.normalization,
                                              config.data.action_stats)
         self.start_step = 0
