@@ -109,13 +109,12 @@ class VTLAModel(nn.Module):
         """Initialise a model trained from scratch: token embeddings, then the recipe's tactile
         encoder from VTP weights when configured.
 
-        Token embeddings start at the size the ``sqrt(width)`` multiplier expects (Gemma's
-        ``width ** -0.5``; ``nn.Embedding``'s unit normal made every prompt token ~11 times the
-        size of an image token at width 128, too large for the optimizer to move), and the state
-        bins ``state_bin_ids`` (the built-in tokenizer's, in bin order) an ordered code
+        Token embeddings start at ``width ** -0.5``, unit size after the ``sqrt(width)``
+        multiplier (``nn.Embedding``'s unit normal made every prompt token ``sqrt(width)`` times
+        that, so large that training left them where they started), and the state bins
+        ``state_bin_ids`` (the built-in tokenizer's, in bin order) an ordered code
         (:func:`ordered_code`): bins near each other start near each other, as number tokens do
-        in a pretrained language model. Random codes left them unrelated after training, so a
-        state the demonstrations had not visited read as nothing the policy knew.
+        in a pretrained language model, where random codes stayed unrelated after training.
 
         With ``recipe.vtp_init`` the file ``tactile.vtp_checkpoint`` must exist; without it
         (ablation "w/o VTP") the encoder keeps its random initialisation.
