@@ -62,7 +62,6 @@ class PrefixCache:
     suffix_start: int | torch.Tensor   # (B,) with openpi positions
 
 
-
 def ordered_code(n: int, width: int, max_cycles: float = 32.0) -> torch.Tensor:
     """(n, width) unit-RMS codes of n ordered values: sines and cosines of the value at
     ``width / 2`` frequencies from 1/2 to ``max_cycles`` cycles over the range (geometric), so
@@ -73,6 +72,7 @@ def ordered_code(n: int, width: int, max_cycles: float = 32.0) -> torch.Tensor:
     code = torch.cat([torch.sin(angle), torch.cos(angle)], dim=1)
     code = nn.functional.pad(code, (0, width - code.shape[1]))
     return code / code.pow(2).mean(dim=1, keepdim=True).sqrt()
+
 
 class VTLAModel(nn.Module):
     """pi0.5-style VLM + action expert with sparse-global tactile tokens and future tactile heads."""
