@@ -61,7 +61,10 @@ retreat_m: 0.06
 attempts: 3
 t_reach: 2.0
 t_descend: 1.2
-t_close: 0.8
+# The lift starts on the tick the weaker pad first reads half the grip force (the grip goes on
+# squeezing to it during the lift's slow start): a fixed wait after the touch held the hand
+# still for 13-19 ticks (0.4-0.6 s) that looked all alike, so a policy could not tell when to lift.
+t_close: 0.0
 t_lift: 0.8
 t_set_down: 0.5
 t_release: 0.6
